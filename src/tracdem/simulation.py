@@ -87,7 +87,31 @@ def _insert_particles(
     active[i] = 1
 
 
-def _wall_arrays(scene: Scene, device) -> tuple[Walls, list[np.ndarray]]:
+def _wall_prisms(scene: Scene, first_shape: int):
+    """The solid prisms of the polygon walls for polyhedra (``tracdem.collide.polyhedra``): for each polygon two
+    right prisms of depth 4 R_max (R_max the largest bounding radius of the scene's shapes; a particle whose centroid
+    lies on one side reaches at most R_max into the other), one behind it (on -normal) and one in front, so that the
+    two-sided polygon is solid on the side away from the particle. Returns the shapes (to append to the ShapeTable
+    from index ``first_shape``) and, per wall, two (shape index, position, quaternion) slots (-1 for planes)."""
+    from tracdem.shapes.polyhedron import ConvexPolyhedron
+
+    depth = 4.0 * max(s.bounding_radius for s in scene.shapes)
+    shapes, slots = [], []
+    for w in scene.walls:
+        if isinstance(w, Plane):
+            slots += [(-1, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))] * 2
+            continue
+        v = np.asarray(w.vertices, float)
+        n = polygon_normal(v)
+        for sign in (-1.0, 1.0):
+            prism = ConvexPolyhedron.extruded(v, sign * depth * n)
+            pos, quat = prism.input_pose()
+            slots.append((first_shape + len(shapes), pos, quat))
+            shapes.append(prism)
+    return shapes, slots
+
+
+def _wall_arrays(scene: Scene, device, prism_slots=None) -> tuple[Walls, list[np.ndarray]]:
     kinds, points, normals, vstart, vcount, verts = [], [], [], [], [], []
     for w in scene.walls:
         if isinstance(w, Plane):
@@ -113,6 +137,10 @@ def _wall_arrays(scene: Scene, device) -> tuple[Walls, list[np.ndarray]]:
     walls.vstart = wp.array(np.asarray(vstart, np.int32), dtype=wp.int32, device=device)
     walls.vcount = wp.array(np.asarray(vcount, np.int32), dtype=wp.int32, device=device)
     walls.verts = wp.array(np.asarray(verts, float).reshape(-1, 3), dtype=Vec3, device=device)
+    slots = prism_slots or [(-1, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))] * max(1, 2 * len(kinds))
+    walls.prism_shape = wp.array(np.array([s[0] for s in slots], np.int32), dtype=wp.int32, device=device)
+    walls.prism_pos = wp.array(np.array([s[1] for s in slots], float).reshape(-1, 3), dtype=Vec3, device=device)
+    walls.prism_quat = wp.array(np.array([s[2] for s in slots], float).reshape(-1, 4), dtype=Quat, device=device)
     return walls, [np.asarray(points, float).reshape(-1, 3), np.asarray(normals, float).reshape(-1, 3)]
 
 
@@ -223,7 +251,8 @@ class Simulation:
             # reference area of the energy-conserving law: each particle's largest face area (m^2)
             self.ref_area = wp.array(np.array([float(np.max(s.face_areas())) for s in sc.shapes])[shp], dtype=Real,
                                      device=d)
-            self.shape_table = pack_shapes(sc.shapes, device=d)
+            prisms, prism_slots = _wall_prisms(sc, len(sc.shapes))
+            self.shape_table = pack_shapes(list(sc.shapes) + prisms, device=d)
             self.np_shape = shp
         self.capacity = radius.shape[0]
         self.r_max = float(radius.max())
@@ -234,7 +263,7 @@ class Simulation:
         self.inertia = wp.array(inertia, dtype=Vec3, device=d)
         self.material = wp.array(material, dtype=wp.int32, device=d)
         self.pp_params, self.pw_params = params_tables(sc.materials, sc.particle_particle, sc.particle_wall, d)
-        self.walls, self._wall_np = _wall_arrays(sc, d)
+        self.walls, self._wall_np = _wall_arrays(sc, d, prism_slots if self.polyhedra else None)
         self.gravity = wp.vec3d(*np.asarray(sc.gravity, float))
         # domain box for the cell grid: initial particles, inlets, finite walls and plane anchors
         pts = [sc.positions - sc.radii[:, None], sc.positions + sc.radii[:, None]] if sc.n_initial else []

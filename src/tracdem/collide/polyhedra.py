@@ -3,8 +3,11 @@
 Same structure as ``tracdem.collide.spheres`` (one thread per particle i, its half-list row, then the walls; i's
 sums in registers, j's atomically). The geometry is ``tracdem.shapes.overlap``: computed in the body frame of i
 (``rel_pos = R_i^T (x_j - x_i)``, ``rel_rot = q_i^* q_j``) and rotated back; the contact point is the overlap
-centroid, the normal ``S / |S|`` (from i to j), the area ``|S|``, the depth ``V / A``. Walls are planes: the solid
-half-space behind the plane, ``overlap_polyhedron_halfspace``.
+centroid, the normal ``S / |S|`` (from i to j), the area ``|S|``, the depth ``V / A``. A plane wall is the solid
+half-space behind it (``overlap_polyhedron_halfspace``); a finite convex polygon is the solid right prism over it
+(depth 4 R_max, built once at set-up as a shape of the ShapeTable, ``simulation._wall_prisms``) on the side away
+from i's centroid (polygons are two-sided, as for spheres), and meets i through the pair routine
+``overlap_polyhedra``, so that a particle over the polygon's edge touches only the part inside the prism.
 
 Contact kinds (written only on record steps): from the number of vertices of each body inside the other or
 within the contact's depth V / A of its surface (or of the wall's half-space): none -> edge-edge; one -> vertex-face; two -> edge-face; three or more ->
@@ -189,11 +192,24 @@ def polyhedron_contacts(
         g_b = zv
         nw_b = zv
         off = zero
+        ps = int(-1)  # the prism of a polygon wall (shape index), -1 for a plane
+        rel = zv
+        rel_rot = qi
         if (near >> w) & 1 != 0:
             nw = walls.normal[w]
             nw_b = wp.quat_rotate(qi_inv, nw)
             off = wp.dot(nw, walls.point[w] - xi)
-            vol, c_b, s_b, g_b = overlap_polyhedron_halfspace_moment(table, si, nw_b, off)
+            if walls.kind[w] == 0:
+                vol, c_b, s_b, g_b = overlap_polyhedron_halfspace_moment(table, si, nw_b, off)
+            else:
+                # two-sided polygon: the solid prism on the side away from i's centroid
+                slot2 = 2 * w
+                if off > zero:
+                    slot2 = 2 * w + 1
+                ps = walls.prism_shape[slot2]
+                rel = wp.quat_rotate(qi_inv, walls.prism_pos[slot2] - xi)
+                rel_rot = qi_inv * walls.prism_quat[slot2]
+                vol, c_b, s_b, g_b = overlap_polyhedra_moment(table, si, ps, rel, rel_rot)
         area = wp.length(s_b)
         if vol <= zero or area <= zero:
             if (mask >> w) & 1 != 0:
@@ -224,9 +240,13 @@ def polyhedron_contacts(
             n_in = int(0)
             v0 = table.vert_start[si]
             tol = vol / area
-            for kk in range(table.vert_count[si]):
-                if wp.dot(nw_b, table.verts[v0 + kk]) < off + tol:
-                    n_in += 1
+            if ps < 0:
+                for kk in range(table.vert_count[si]):
+                    if wp.dot(nw_b, table.verts[v0 + kk]) < off + tol:
+                        n_in += 1
+            else:  # i's vertices in the prism (or within the depth of its surface)
+                qj_inv = wp.quat_inverse(rel_rot)
+                n_in = vertices_inside(table, ps, si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
             kind = KIND_FACE_WALL
             if n_in <= 1:
                 kind = KIND_VERTEX_WALL

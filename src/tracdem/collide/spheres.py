@@ -23,7 +23,7 @@ from __future__ import annotations
 import warp as wp
 
 from tracdem.collide.geometry import cap_volume, closest_point_polygon, lens_volume
-from tracdem.core.types import Real, Vec3
+from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.params import ContactParams
 from tracdem.laws.spheres import sphere_contact_area, sphere_contact_law
 
@@ -42,6 +42,12 @@ class Walls:
     vstart: wp.array(dtype=wp.int32)
     vcount: wp.array(dtype=wp.int32)
     verts: wp.array(dtype=Vec3)
+    # polyhedron scenes only (``tracdem.collide.polyhedra``): the solid prisms of the polygon walls, two per wall
+    # (slot 2 w: behind the polygon, on -normal; 2 w + 1: in front), as shapes of the scene's ShapeTable with their
+    # world poses; -1 for planes and in sphere scenes
+    prism_shape: wp.array(dtype=wp.int32)
+    prism_pos: wp.array(dtype=Vec3)
+    prism_quat: wp.array(dtype=Quat)
 
 
 @wp.struct

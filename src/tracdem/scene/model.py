@@ -11,7 +11,8 @@ Walls
   to the plane on the particle side (a centre behind the plane still gets pushed out along ``normal``).
 - ``Polygon(vertices)``: a finite, planar, convex polygon, two-sided: a sphere touches it when the closest point
   of the polygon (interior, edge or corner) is closer than the radius; the contact normal then runs along the
-  line from that point to the sphere centre.
+  line from that point to the sphere centre. A polyhedron meets the solid right prism over the polygon on the
+  side away from its centroid (``tracdem.collide.polyhedra``): its overlap with that prism is the contact.
 Each wall has an id (its index in ``Scene.walls``) that contacts refer to.
 """
 
@@ -420,9 +421,6 @@ class Scene:
                 if c is not None and c.model not in ("volume", "depth", "energy"):
                     raise ScenarioError(f"contact.{key}.model",
                                         f"polyhedra take 'volume', 'depth' or 'energy', got {c.model!r}")
-            for k, w in enumerate(self.walls):
-                if not isinstance(w, Plane):
-                    raise ScenarioError(f"walls[{k}]", "polyhedra meet planes only for now (no polygon walls)")
             if not (self.inertia_factor > 0.0):
                 raise ScenarioError("inertia_factor", f"must be > 0, got {self.inertia_factor!r}")
         else:

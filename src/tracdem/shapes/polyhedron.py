@@ -266,6 +266,21 @@ class ConvexPolyhedron:
         return cls.from_vertices(pts)
 
     @classmethod
+    def extruded(cls, polygon, offset) -> ConvexPolyhedron:
+        """The solid swept by the planar convex ``polygon`` ((k, 3), m) moved by the vector ``offset`` (m): the hull
+        of the polygon and its translate (a right prism when ``offset`` is normal to the polygon). Its pose in the
+        input frame is :meth:`input_pose`."""
+        v = np.asarray(polygon, dtype=np.float64)
+        return cls.from_vertices(np.vstack([v, v + np.asarray(offset, dtype=np.float64)]))
+
+    def input_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position (m) and orientation (unit quaternion x, y, z, w) that place the body frame on the input frame
+        of :meth:`from_vertices`: ``x_input = rotate(q, x_body) + position``."""
+        from scipy.spatial.transform import Rotation
+
+        return self.centroid.copy(), Rotation.from_matrix(self.rotation.T).as_quat()
+
+    @classmethod
     def load(cls, path, *, scale: float = 1.0) -> ConvexPolyhedron:
         """The convex hull of the vertices of an OBJ (``v`` lines) or STL (ASCII or binary) file, times
         ``scale`` (for example 1e-3 for a file in mm). A non-convex mesh gives its hull."""
