@@ -61,6 +61,9 @@ HULL_AXES = (1.0, 0.85, 0.7)
 DELTA_RANGE = (0.001, 0.05)  # approach past first contact, in units of L (cubes) or the volume-equivalent side
 BISECTIONS = 40
 CHECK_SAMPLE = 200
+# pairs a thread in the shared-scratch timing: the mean row of the half Verlet list in the settled cube bed
+# (cube_bed_list: 14.0 pairs per particle with both partners counted, so 7 a row; the walls come on top)
+PER_PARTICLE = 7
 
 
 def log(msg: str) -> None:
@@ -99,12 +102,15 @@ def random_directions(rng, m: int) -> np.ndarray:
 class Batch:
     """Device arrays for one launch of ``overlap_pairs_kernel`` over m pairs."""
 
-    def __init__(self, table, si: np.ndarray, sj: np.ndarray, pos: np.ndarray, quat: np.ndarray):
+    def __init__(self, table, si: np.ndarray, sj: np.ndarray, pos: np.ndarray, quat: np.ndarray, per: int = 1):
         import warp as wp
 
         from tracdem.core.types import Quat, Real, Vec3
 
         self.m = len(si)
+        self.per = per  # > 1: overlap_pairs_small_scratch_kernel, per pairs a thread on one scratch
+        if self.m % per:
+            raise ValueError(f"{self.m} pairs do not split into threads of {per}")
         self.table = table
         self.si = wp.array(si.astype(np.int32), dtype=wp.int32, device="cpu")
         self.sj = wp.array(sj.astype(np.int32), dtype=wp.int32, device="cpu")
@@ -121,10 +127,16 @@ class Batch:
     def launch(self) -> None:
         import warp as wp
 
-        from tracdem.shapes.overlap import overlap_pairs_kernel
+        from tracdem.shapes.overlap import overlap_pairs_kernel, overlap_pairs_small_scratch_kernel
 
-        wp.launch(overlap_pairs_kernel, dim=self.m, device="cpu",
-                  inputs=[self.table, self.si, self.sj, self.pos, self.quat], outputs=[self.vol, self.cen, self.svec])
+        if self.per == 1:
+            wp.launch(overlap_pairs_kernel, dim=self.m, device="cpu",
+                      inputs=[self.table, self.si, self.sj, self.pos, self.quat],
+                      outputs=[self.vol, self.cen, self.svec])
+        else:
+            wp.launch(overlap_pairs_small_scratch_kernel, dim=self.m // self.per, device="cpu",
+                      inputs=[self.table, self.si, self.sj, self.pos, self.quat, self.per],
+                      outputs=[self.vol, self.cen, self.svec])
         wp.synchronize_device("cpu")
 
     def volumes(self) -> np.ndarray:
@@ -232,7 +244,8 @@ def time_batch(b: Batch, repeats: int) -> dict:
             "load_average_1min": load, "load_average_1min_after": os.getloadavg()[0], "repeats": repeats}
 
 
-def run_set(name: str, shapes, table, radii, si, sj, pos, quat, repeats: int, *, extra=None, check: bool) -> dict:
+def run_set(name: str, shapes, table, radii, si, sj, pos, quat, repeats: int, *, extra=None, check: bool,
+            shared_scratch: bool = False) -> dict:
     b = Batch(table, si, sj, pos, quat)
     t = time_batch(b, repeats)
     vol = b.volumes()
@@ -247,6 +260,13 @@ def run_set(name: str, shapes, table, radii, si, sj, pos, quat, repeats: int, *,
         k = np.resize(k, max(k.size, 10000))
         tb = time_batch(Batch(table, si[k], sj[k], pos[k], quat[k]), repeats)
         out[f"ns_per_{label}_pair"] = tb["ns_per_pair"]
+    if shared_scratch:  # as the contact kernel evaluates them: a particle's pairs on one scratch, zeroed once
+        k = np.resize(np.arange(len(si)), (max(len(si), 10000) // PER_PARTICLE) * PER_PARTICLE)
+        tb = time_batch(Batch(table, si[k], sj[k], pos[k], quat[k], per=PER_PARTICLE), repeats)
+        out["ns_per_pair_shared_scratch"] = tb["ns_per_pair"]
+        out["shared_scratch_pairs_per_thread"] = PER_PARTICLE
+        log(f"  {name:16s} {tb['ns_per_pair']:8.0f} ns/pair with {PER_PARTICLE} pairs a thread on one scratch "
+            f"(median {tb['ns_per_pair_median']:.0f})")
     for label, code in (("face_axis", 2), ("late", 3)):
         k = np.flatnonzero(stage == code)
         if k.size >= 100:
@@ -345,7 +365,7 @@ def main(argv=None) -> int:
     quat = random_quaternions(rng, m)
     pos, _delta = touching_poses(cube_table, r_cube, zeros, zeros, quat, rng)
     report["sets"].append(run_set("cube_touching", [cube], cube_table, r_cube, zeros, zeros, pos, quat, a.repeats,
-                                  check=True))
+                                  check=True, shared_scratch=True))
     quat = random_quaternions(rng, m)
     pos = candidate_poses(r_cube, zeros, zeros, rng)
     report["sets"].append(run_set("cube_candidates", [cube], cube_table, r_cube, zeros, zeros, pos, quat,
@@ -371,7 +391,7 @@ def main(argv=None) -> int:
                                       extra=info, check=False))
         si, sj, pos, quat, info = bed_pairs(bed, m, skin=0.2 * cube.bounding_radius)
         report["sets"].append(run_set("cube_bed_list", [cube], cube_table, r_cube, si, sj, pos, quat, a.repeats,
-                                      extra=info, check=False))
+                                      extra=info, check=False, shared_scratch=True))
     else:
         log(f"  cube_bed: left out ({bed} missing: run benchmarks/cubes.py first)")
 
@@ -389,9 +409,12 @@ def main(argv=None) -> int:
               f"{100 * s['touching']:7.1f}% {100 * s['rejected_early']:5.1f}% {100 * s['rejected_bounding_sphere']:5.1f}% "
               f"{100 * s['rejected_face_axis']:6.1f}% {100 * s['rejected_late']:5.1f}% "
               f"{('-' if err is None else f'{err:.1e}'):>8}")
-    goal = next(s for s in report["sets"] if s["set"] == "cube_touching")["ns_per_pair"]
-    print(f"\ngoal: under 1 us per touching cube-cube pair on one core: {goal:.0f} ns, "
-          f"{'met' if goal < 1000 else 'NOT met'}")
+    ct = next(s for s in report["sets"] if s["set"] == "cube_touching")
+    for label, key in (("one pair a thread (scratch zeroed per pair)", "ns_per_pair"),
+                       (f"{PER_PARTICLE} pairs a thread on one scratch (as in the contact kernel)",
+                        "ns_per_pair_shared_scratch")):
+        print(f"goal: under 1 us per touching cube-cube pair on one core, {label}: {ct[key]:.0f} ns, "
+              f"{'met' if ct[key] < 1000 else 'NOT met'}")
     print(f"written: {out}")
     return 0
 

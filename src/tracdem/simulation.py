@@ -32,7 +32,7 @@ import numpy as np
 import warp as wp
 
 from tracdem.collide.neighbors import NeighborList
-from tracdem.collide.polyhedra import polyhedron_contacts
+from tracdem.collide.polyhedra import POLYHEDRON_CONTACTS
 from tracdem.collide.spheres import SPHERE_CONTACTS, ContactRecords, Walls, near_walls
 from tracdem.core.errors import ScenarioError, SimulationBlowUp, TimeStepError
 from tracdem.core.frame import ContactTable, Frame, ParticleFrame
@@ -209,6 +209,10 @@ class Simulation:
         self.flags = wp.zeros(3, dtype=wp.int32, device=self.device)
         self._rolling = int(any(c is not None and c.rolling_friction > 0.0
                                 for c in (scene.particle_particle, scene.particle_wall)))
+        # the sphere kernel's fast variant: one material, linear pairs, no rolling resistance
+        pp_set = scene.particle_particle
+        self._linear_pairs = bool(len(scene.materials) == 1 and not self._rolling and pp_set is not None
+                                  and pp_set.model == "linear")
         self.step_count = 0
         self._needs_rebuild = True
         self._forces_done = False
@@ -253,6 +257,7 @@ class Simulation:
                                      device=d)
             prisms, prism_slots = _wall_prisms(sc, len(sc.shapes))
             self.shape_table = pack_shapes(list(sc.shapes) + prisms, device=d)
+            self._small_shapes = bool(np.all(self.shape_table.small.numpy() == 1))  # the smaller scratch suffices
             self.np_shape = shp
         self.capacity = radius.shape[0]
         self.r_max = float(radius.max())
@@ -399,14 +404,14 @@ class Simulation:
 
     def _force_launch(self, record: bool):
         if self.polyhedra:
-            return polyhedron_contacts, [
+            return POLYHEDRON_CONTACTS[self._small_shapes], [
                 self.shape, self.shape_table, self.ref_area, self.radius, self.mass, self.inertia, self.material,
                 len(self.scene.materials), self.pp_params, self.pw_params, self.walls, self.active, self.pos,
                 self.quat, self.vel_pred, self.omega_pred, self.nbr.start, self.nbr.count, self.nbr.j, self.nbr.hist,
                 self.nbr.rhist, self.wall_hist, self.wall_rhist, self.wall_mask, self.wall_near, self.dt,
                 self._rolling, 1 if record else 0, self.pair_rec, self.wall_rec, self.pair_kind, self.wall_kind], [
                 self.force, self.torque]
-        return SPHERE_CONTACTS[(bool(record), bool(self._rolling))], [
+        return SPHERE_CONTACTS[(bool(record), bool(self._rolling), self._linear_pairs)], [
             self.radius, self.mass, self.inertia, self.material, len(self.scene.materials), self.pp_params,
             self.pw_params, self.walls, self.active, self.pos, self.vel_pred, self.omega_pred, self.nbr.start,
             self.nbr.count, self.nbr.j, self.nbr.hist, self.nbr.rhist, self.wall_hist, self.wall_rhist,

@@ -56,21 +56,27 @@ def _scene(wall: str, gravity=(0.0, -G, 0.0), mu: float = 0.5) -> Scene:
         sc.add_plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
     elif wall == "big":
         sc.add_polygon([(-0.05, 0.0, -0.05), (-0.05, 0.0, 0.05), (0.05, 0.0, 0.05), (0.05, 0.0, -0.05)])
+    elif wall == "octagon":  # its prisms have 16 vertices: the kernel variant with the full-size scratch
+        t = -2.0 * np.pi * np.arange(8) / 8  # counter-clockwise about +y (the normal)
+        sc.add_polygon(np.column_stack([0.05 * np.cos(t), np.zeros(8), 0.05 * np.sin(t)]))
     else:
         sc.add_polygon(TABLE)
     return sc
 
 
-def test_polygon_interior_equals_plane(device):
+@pytest.mark.parametrize("polygon, small_scratch", [("big", True), ("octagon", False)])
+def test_polygon_interior_equals_plane(device, polygon, small_scratch):
     runs = {}
-    for wall in ("plane", "big"):
+    for wall in ("plane", polygon):
         sc = _scene(wall)
         sc.add_polyhedra(ConvexPolyhedron.cube(L), [[0.001, 0.5 * L, 0.002]], material="stone",
                          orientations=[Rotation.from_euler("y", 20, degrees=True).as_quat()])
         sim = Simulation(sc, dt="auto", device=device)
         sim.step(int(round(0.05 / sim.dt)))
         runs[wall] = sim.frame()
-    a, b = runs["plane"], runs["big"]
+        if wall == polygon:
+            assert sim._small_shapes == small_scratch
+    a, b = runs["plane"], runs[polygon]
     ca, cb = a.contacts, b.contacts
     assert len(ca) == len(cb) == 1 and cb.j[0] == -1
     depth_ref = WEIGHT / (K_V * L * L)

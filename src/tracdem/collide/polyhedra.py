@@ -22,7 +22,16 @@ from tracdem.collide.spheres import ContactRecords, Walls, pair_params, rolling_
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.params import MODEL_ENERGY, ContactParams
 from tracdem.laws.polyhedra import polyhedron_contact_law
-from tracdem.shapes.overlap import ShapeTable, overlap_polyhedra_moment, overlap_polyhedron_halfspace_moment
+from tracdem.shapes.overlap import (
+    SCRATCH_REAL,
+    SCRATCH_VEC3,
+    SMALL_SCRATCH_REAL,
+    SMALL_SCRATCH_VEC3,
+    ShapeTable,
+    overlap_polyhedra_moment_scratch,
+    overlap_polyhedron_halfspace_moment_scratch,
+    scratch_layout,
+)
 
 wp.set_module_options({"enable_backward": False, "max_unroll": 1})
 
@@ -63,198 +72,214 @@ def pair_kind(n_inside: int):
     return kind
 
 
-@wp.kernel
-def polyhedron_contacts(
-    # model
-    shape: wp.array(dtype=wp.int32),
-    table: ShapeTable,
-    ref_area: wp.array(dtype=Real),
-    radius: wp.array(dtype=Real),
-    mass: wp.array(dtype=Real),
-    inertia: wp.array(dtype=Vec3),
-    material: wp.array(dtype=wp.int32),
-    n_materials: int,
-    pp: wp.array(dtype=ContactParams),
-    pw: wp.array(dtype=ContactParams),
-    walls: Walls,
-    # state
-    active: wp.array(dtype=wp.int32),
-    pos: wp.array(dtype=Vec3),
-    quat: wp.array(dtype=Quat),
-    vel: wp.array(dtype=Vec3),
-    omega: wp.array(dtype=Vec3),
-    # contacts
-    pair_start: wp.array(dtype=wp.int32),
-    pair_count: wp.array(dtype=wp.int32),
-    pair_j: wp.array(dtype=wp.int32),
-    pair_hist: wp.array(dtype=Vec3),
-    pair_rhist: wp.array(dtype=Vec3),
-    wall_hist: wp.array(dtype=Vec3),
-    wall_rhist: wp.array(dtype=Vec3),
-    wall_mask: wp.array(dtype=wp.int32),
-    wall_near: wp.array(dtype=wp.int32),
-    dt: Real,
-    rolling: int,
-    record: int,
-    pair_rec: ContactRecords,
-    wall_rec: ContactRecords,
-    pair_kind_out: wp.array(dtype=wp.int8),
-    wall_kind_out: wp.array(dtype=wp.int8),
-    # accumulators
-    force: wp.array(dtype=Vec3),
-    torque: wp.array(dtype=Vec3),
-):
-    i = wp.tid()
-    if active[i] == 0:
-        return
-    zero = Real(0.0)
-    zv = Vec3(zero, zero, zero)
-    xi = pos[i]
-    qi = quat[i]
-    qi_inv = wp.quat_inverse(qi)
-    vi = vel[i]
-    wi = omega[i]
-    ri = radius[i]
-    mi = mass[i]
-    si = shape[i]
-    ii = wp.min(inertia[i][0], wp.min(inertia[i][1], inertia[i][2]))
-    mat_i = material[i]
-    f_i = zv
-    t_i = zv
-    p_same = pp[mat_i * n_materials + mat_i]
+def _make_polyhedron_contacts(small_only: bool):
+    n_vec = SMALL_SCRATCH_VEC3 if small_only else SCRATCH_VEC3
+    n_real = SMALL_SCRATCH_REAL if small_only else SCRATCH_REAL
+    small = 1 if small_only else 0
 
-    s0 = pair_start[i]
-    for k in range(s0, s0 + pair_count[i]):
-        j = pair_j[k]
-        dx = pos[j] - xi
-        rj = radius[j]
-        reach = ri + rj
-        vol = zero
-        c_b = zv
-        s_b = zv
-        g_b = zv
-        rel = zv
-        rel_rot = qi
-        if wp.length_sq(dx) < reach * reach:
-            rel = wp.quat_rotate(qi_inv, dx)
-            rel_rot = qi_inv * quat[j]
-            vol, c_b, s_b, g_b = overlap_polyhedra_moment(table, si, shape[j], rel, rel_rot)
-        area = wp.length(s_b)
-        if vol <= zero or area <= zero:
-            pair_hist[k] = zv
+    @wp.kernel(module="unique")
+    def polyhedron_contacts(
+        # model
+        shape: wp.array(dtype=wp.int32),
+        table: ShapeTable,
+        ref_area: wp.array(dtype=Real),
+        radius: wp.array(dtype=Real),
+        mass: wp.array(dtype=Real),
+        inertia: wp.array(dtype=Vec3),
+        material: wp.array(dtype=wp.int32),
+        n_materials: int,
+        pp: wp.array(dtype=ContactParams),
+        pw: wp.array(dtype=ContactParams),
+        walls: Walls,
+        # state
+        active: wp.array(dtype=wp.int32),
+        pos: wp.array(dtype=Vec3),
+        quat: wp.array(dtype=Quat),
+        vel: wp.array(dtype=Vec3),
+        omega: wp.array(dtype=Vec3),
+        # contacts
+        pair_start: wp.array(dtype=wp.int32),
+        pair_count: wp.array(dtype=wp.int32),
+        pair_j: wp.array(dtype=wp.int32),
+        pair_hist: wp.array(dtype=Vec3),
+        pair_rhist: wp.array(dtype=Vec3),
+        wall_hist: wp.array(dtype=Vec3),
+        wall_rhist: wp.array(dtype=Vec3),
+        wall_mask: wp.array(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
+        dt: Real,
+        rolling: int,
+        record: int,
+        pair_rec: ContactRecords,
+        wall_rec: ContactRecords,
+        pair_kind_out: wp.array(dtype=wp.int8),
+        wall_kind_out: wp.array(dtype=wp.int8),
+        # accumulators
+        force: wp.array(dtype=Vec3),
+        torque: wp.array(dtype=Vec3),
+    ):
+        i = wp.tid()
+        if active[i] == 0:
+            return
+        vb = wp.zeros(shape=wp.static(n_vec), dtype=Vec3)
+        rb = wp.zeros(shape=wp.static(n_real), dtype=Real)
+        lay = scratch_layout(wp.static(small))
+        zero = Real(0.0)
+        zv = Vec3(zero, zero, zero)
+        xi = pos[i]
+        qi = quat[i]
+        qi_inv = wp.quat_inverse(qi)
+        vi = vel[i]
+        wi = omega[i]
+        ri = radius[i]
+        mi = mass[i]
+        si = shape[i]
+        ii = wp.min(inertia[i][0], wp.min(inertia[i][1], inertia[i][2]))
+        mat_i = material[i]
+        f_i = zv
+        t_i = zv
+        p_same = pp[mat_i * n_materials + mat_i]
+
+        s0 = pair_start[i]
+        for k in range(s0, s0 + pair_count[i]):
+            j = pair_j[k]
+            dx = pos[j] - xi
+            rj = radius[j]
+            reach = ri + rj
+            vol = zero
+            c_b = zv
+            s_b = zv
+            g_b = zv
+            rel = zv
+            rel_rot = qi
+            if wp.length_sq(dx) < reach * reach:
+                rel = wp.quat_rotate(qi_inv, dx)
+                rel_rot = qi_inv * quat[j]
+                vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, shape[j], rel, rel_rot, vb, rb, lay)
+            area = wp.length(s_b)
+            if vol <= zero or area <= zero:
+                pair_hist[k] = zv
+                if rolling == 1:
+                    pair_rhist[k] = zv
+                if record == 1:
+                    pair_rec.flag[k] = 0
+                continue
+            n = wp.quat_rotate(qi, s_b / area)
+            arm_i = wp.quat_rotate(qi, c_b)
+            arm_j = arm_i - dx
+            mj = mass[j]
+            v_rel = (vel[j] + wp.cross(omega[j], arm_j)) - (vi + wp.cross(wi, arm_i))
+            p = pair_params(pp, p_same, n_materials, mat_i, material[j])
+            i_eff = rolling_inertia(p, inertia, ii, j)
+            a_ref = wp.min(ref_area[i], ref_area[j])
+            f, m_roll, h, hr = polyhedron_contact_law(p, vol, area, n, v_rel, omega[j] - wi, pair_hist[k], pair_rhist[k],
+                                                      mi * mj / (mi + mj), ri * rj / reach, i_eff, a_ref, dt)
+            pair_hist[k] = h
             if rolling == 1:
-                pair_rhist[k] = zv
+                pair_rhist[k] = hr
+            f_arm = f  # the part of the force applied at the overlap centroid
+            m_i = zv
+            m_j = zv
+            if p.model == _MODEL_ENERGY:
+                w1 = p.k_n * vol / a_ref  # W'(V)
+                f_arm = f - wp.quat_rotate(qi, w1 * s_b)
+                m_i = wp.quat_rotate(qi, -w1 * g_b)
+                m_j = wp.quat_rotate(qi, w1 * (g_b - wp.cross(rel, s_b)))
+            wp.atomic_add(force, j, f)
+            wp.atomic_add(torque, j, wp.cross(arm_j, f_arm) + m_j + m_roll)
+            f_i = f_i - f
+            t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
             if record == 1:
-                pair_rec.flag[k] = 0
-            continue
-        n = wp.quat_rotate(qi, s_b / area)
-        arm_i = wp.quat_rotate(qi, c_b)
-        arm_j = arm_i - dx
-        mj = mass[j]
-        v_rel = (vel[j] + wp.cross(omega[j], arm_j)) - (vi + wp.cross(wi, arm_i))
-        p = pair_params(pp, p_same, n_materials, mat_i, material[j])
-        i_eff = rolling_inertia(p, inertia, ii, j)
-        a_ref = wp.min(ref_area[i], ref_area[j])
-        f, m_roll, h, hr = polyhedron_contact_law(p, vol, area, n, v_rel, omega[j] - wi, pair_hist[k], pair_rhist[k],
-                                                  mi * mj / (mi + mj), ri * rj / reach, i_eff, a_ref, dt)
-        pair_hist[k] = h
-        if rolling == 1:
-            pair_rhist[k] = hr
-        f_arm = f  # the part of the force applied at the overlap centroid
-        m_i = zv
-        m_j = zv
-        if p.model == _MODEL_ENERGY:
-            w1 = p.k_n * vol / a_ref  # W'(V)
-            f_arm = f - wp.quat_rotate(qi, w1 * s_b)
-            m_i = wp.quat_rotate(qi, -w1 * g_b)
-            m_j = wp.quat_rotate(qi, w1 * (g_b - wp.cross(rel, s_b)))
-        wp.atomic_add(force, j, f)
-        wp.atomic_add(torque, j, wp.cross(arm_j, f_arm) + m_j + m_roll)
-        f_i = f_i - f
-        t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
-        if record == 1:
-            write_record(pair_rec, k, xi + arm_i, n, vol / area, vol, area, f)
-            tol = vol / area
-            n_in = vertices_inside(table, si, shape[j], rel, rel_rot, tol)
-            qj_inv = wp.quat_inverse(rel_rot)
-            n_in += vertices_inside(table, shape[j], si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
-            pair_kind_out[k] = wp.int8(pair_kind(n_in))
-
-    pwp = pw[mat_i]
-    mask = wall_mask[i]
-    near = wall_near[i]
-    new_mask = int(0)
-    for w in range(walls.count):
-        slot = i * walls.count + w
-        vol = zero
-        c_b = zv
-        s_b = zv
-        g_b = zv
-        nw_b = zv
-        off = zero
-        ps = int(-1)  # the prism of a polygon wall (shape index), -1 for a plane
-        rel = zv
-        rel_rot = qi
-        if (near >> w) & 1 != 0:
-            nw = walls.normal[w]
-            nw_b = wp.quat_rotate(qi_inv, nw)
-            off = wp.dot(nw, walls.point[w] - xi)
-            if walls.kind[w] == 0:
-                vol, c_b, s_b, g_b = overlap_polyhedron_halfspace_moment(table, si, nw_b, off)
-            else:
-                # two-sided polygon: the solid prism on the side away from i's centroid
-                slot2 = 2 * w
-                if off > zero:
-                    slot2 = 2 * w + 1
-                ps = walls.prism_shape[slot2]
-                rel = wp.quat_rotate(qi_inv, walls.prism_pos[slot2] - xi)
-                rel_rot = qi_inv * walls.prism_quat[slot2]
-                vol, c_b, s_b, g_b = overlap_polyhedra_moment(table, si, ps, rel, rel_rot)
-        area = wp.length(s_b)
-        if vol <= zero or area <= zero:
-            if (mask >> w) & 1 != 0:
-                wall_hist[slot] = zv
-                wall_rhist[slot] = zv
-            if record == 1:
-                wall_rec.flag[slot] = 0
-            continue
-        new_mask = new_mask | (1 << w)
-        n = wp.quat_rotate(qi, s_b / area)
-        arm_i = wp.quat_rotate(qi, c_b)
-        v_rel = -(vi + wp.cross(wi, arm_i))
-        a_ref = ref_area[i]
-        f, m_roll, h, hr = polyhedron_contact_law(pwp, vol, area, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
-                                                  mi, ri, ii, a_ref, dt)
-        wall_hist[slot] = h
-        wall_rhist[slot] = hr
-        f_arm = f
-        m_i = zv
-        if pwp.model == _MODEL_ENERGY:
-            w1 = pwp.k_n * vol / a_ref
-            f_arm = f - wp.quat_rotate(qi, w1 * s_b)
-            m_i = wp.quat_rotate(qi, -w1 * g_b)
-        f_i = f_i - f
-        t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
-        if record == 1:
-            write_record(wall_rec, slot, xi + arm_i, n, vol / area, vol, area, f)
-            n_in = int(0)
-            v0 = table.vert_start[si]
-            tol = vol / area
-            if ps < 0:
-                for kk in range(table.vert_count[si]):
-                    if wp.dot(nw_b, table.verts[v0 + kk]) < off + tol:
-                        n_in += 1
-            else:  # i's vertices in the prism (or within the depth of its surface)
+                write_record(pair_rec, k, xi + arm_i, n, vol / area, vol, area, f)
+                tol = vol / area
+                n_in = vertices_inside(table, si, shape[j], rel, rel_rot, tol)
                 qj_inv = wp.quat_inverse(rel_rot)
-                n_in = vertices_inside(table, ps, si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
-            kind = KIND_FACE_WALL
-            if n_in <= 1:
-                kind = KIND_VERTEX_WALL
-            elif n_in == 2:
-                kind = KIND_EDGE_WALL
-            wall_kind_out[slot] = wp.int8(kind)
+                n_in += vertices_inside(table, shape[j], si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
+                pair_kind_out[k] = wp.int8(pair_kind(n_in))
 
-    if new_mask != mask:
-        wall_mask[i] = new_mask
-    wp.atomic_add(force, i, f_i)
-    wp.atomic_add(torque, i, t_i)
+        pwp = pw[mat_i]
+        mask = wall_mask[i]
+        near = wall_near[i]
+        new_mask = int(0)
+        for w in range(walls.count):
+            slot = i * walls.count + w
+            vol = zero
+            c_b = zv
+            s_b = zv
+            g_b = zv
+            nw_b = zv
+            off = zero
+            ps = int(-1)  # the prism of a polygon wall (shape index), -1 for a plane
+            rel = zv
+            rel_rot = qi
+            if (near >> w) & 1 != 0:
+                nw = walls.normal[w]
+                nw_b = wp.quat_rotate(qi_inv, nw)
+                off = wp.dot(nw, walls.point[w] - xi)
+                if walls.kind[w] == 0:
+                    vol, c_b, s_b, g_b = overlap_polyhedron_halfspace_moment_scratch(table, si, nw_b, off, vb, rb,
+                                                                                      lay)
+                else:
+                    # two-sided polygon: the solid prism on the side away from i's centroid
+                    slot2 = 2 * w
+                    if off > zero:
+                        slot2 = 2 * w + 1
+                    ps = walls.prism_shape[slot2]
+                    rel = wp.quat_rotate(qi_inv, walls.prism_pos[slot2] - xi)
+                    rel_rot = qi_inv * walls.prism_quat[slot2]
+                    vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, ps, rel, rel_rot, vb, rb, lay)
+            area = wp.length(s_b)
+            if vol <= zero or area <= zero:
+                if (mask >> w) & 1 != 0:
+                    wall_hist[slot] = zv
+                    wall_rhist[slot] = zv
+                if record == 1:
+                    wall_rec.flag[slot] = 0
+                continue
+            new_mask = new_mask | (1 << w)
+            n = wp.quat_rotate(qi, s_b / area)
+            arm_i = wp.quat_rotate(qi, c_b)
+            v_rel = -(vi + wp.cross(wi, arm_i))
+            a_ref = ref_area[i]
+            f, m_roll, h, hr = polyhedron_contact_law(pwp, vol, area, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
+                                                      mi, ri, ii, a_ref, dt)
+            wall_hist[slot] = h
+            wall_rhist[slot] = hr
+            f_arm = f
+            m_i = zv
+            if pwp.model == _MODEL_ENERGY:
+                w1 = pwp.k_n * vol / a_ref
+                f_arm = f - wp.quat_rotate(qi, w1 * s_b)
+                m_i = wp.quat_rotate(qi, -w1 * g_b)
+            f_i = f_i - f
+            t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
+            if record == 1:
+                write_record(wall_rec, slot, xi + arm_i, n, vol / area, vol, area, f)
+                n_in = int(0)
+                v0 = table.vert_start[si]
+                tol = vol / area
+                if ps < 0:
+                    for kk in range(table.vert_count[si]):
+                        if wp.dot(nw_b, table.verts[v0 + kk]) < off + tol:
+                            n_in += 1
+                else:  # i's vertices in the prism (or within the depth of its surface)
+                    qj_inv = wp.quat_inverse(rel_rot)
+                    n_in = vertices_inside(table, ps, si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
+                kind = KIND_FACE_WALL
+                if n_in <= 1:
+                    kind = KIND_VERTEX_WALL
+                elif n_in == 2:
+                    kind = KIND_EDGE_WALL
+                wall_kind_out[slot] = wp.int8(kind)
+
+        if new_mask != mask:
+            wall_mask[i] = new_mask
+        wp.atomic_add(force, i, f_i)
+        wp.atomic_add(torque, i, t_i)
+
+    return polyhedron_contacts
+
+
+#: the compiled variants, keyed by "every shape of the table is small" (the smaller scratch, zeroed once per
+#: particle and reused over its pairs and walls)
+POLYHEDRON_CONTACTS = {small: _make_polyhedron_contacts(small) for small in (False, True)}

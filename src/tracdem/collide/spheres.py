@@ -8,7 +8,8 @@ each contact is updated in place, forces and torques are accumulated into the st
 
 One thread per particle i walks its row of the half list (j > i) and then every wall; i's sums are kept in
 registers and added once, j's are added atomically. ``rolling == 0`` (no contact set has rolling resistance)
-skips the rolling-history traffic. Wall histories are kept per (particle, wall) slot; a bit per
+skips the rolling-history traffic; the ``linear`` variant (one material, linear law, no rolling resistance) calls
+``linear_contact_law`` on the one parameter set without a lookup per pair. Wall histories are kept per (particle, wall) slot; a bit per
 wall in ``wall_mask[i]`` says which slots hold a history, so a particle far from every wall touches no history
 memory, and a second mask ``wall_near[i]``, made at each list build, skips the walls out of reach. Up to 32
 walls for now. When ``record == 1`` every contact of the step also writes its
@@ -25,7 +26,7 @@ import warp as wp
 from tracdem.collide.geometry import cap_volume, closest_point_polygon, lens_volume
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.params import ContactParams
-from tracdem.laws.spheres import sphere_contact_area, sphere_contact_law
+from tracdem.laws.spheres import linear_contact_law, sphere_contact_area, sphere_contact_law
 
 
 
@@ -135,7 +136,7 @@ def near_walls(
     wall_near[i] = bits
 
 
-def _make_sphere_contacts(record_flag: bool, rolling_flag: bool):
+def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool):
     @wp.kernel(module="unique")
     def sphere_contacts(
         # model
@@ -209,22 +210,34 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool):
             arm_j = arm_i - dx
             mj = mass[j]
             v_rel = (vel[j] + wp.cross(omega[j], arm_j)) - (vi + wp.cross(wi, arm_i))
-            p = pair_params(pp, p_same, n_materials, mat_i, material[j])
             r_star = ri * rj / reach
-            i_eff = rolling_inertia(p, inertia, ii, j)
-            f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega[j] - wi, pair_hist[k], pair_rhist[k],
-                                                  mi * mj / (mi + mj), r_star, i_eff, dt)
-            pair_hist[k] = h
-            if wp.static(rolling_flag):
-                pair_rhist[k] = hr
-            t_j = wp.cross(arm_j, f) + m_roll
-            wp.atomic_add(force, j, f)
-            wp.atomic_add(torque, j, t_j)
-            f_i = f_i - f
-            t_i = t_i - wp.cross(arm_i, f) - m_roll
-            if wp.static(record_flag):
-                write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
-                             sphere_contact_area(p, h_i, ri, d, r_star), f)
+            if wp.static(linear_flag):
+                # one linear contact set, no rolling resistance: no parameter lookup, no rolling part
+                f, h, fn_abs = linear_contact_law(p_same, d, n, v_rel, pair_hist[k], mi * mj / (mi + mj), dt)
+                pair_hist[k] = h
+                wp.atomic_add(force, j, f)
+                wp.atomic_add(torque, j, wp.cross(arm_j, f))
+                f_i = f_i - f
+                t_i = t_i - wp.cross(arm_i, f)
+                if wp.static(record_flag):
+                    write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
+                                 sphere_contact_area(p_same, h_i, ri, d, r_star), f)
+            else:
+                p = pair_params(pp, p_same, n_materials, mat_i, material[j])
+                i_eff = rolling_inertia(p, inertia, ii, j)
+                f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega[j] - wi, pair_hist[k], pair_rhist[k],
+                                                      mi * mj / (mi + mj), r_star, i_eff, dt)
+                pair_hist[k] = h
+                if wp.static(rolling_flag):
+                    pair_rhist[k] = hr
+                t_j = wp.cross(arm_j, f) + m_roll
+                wp.atomic_add(force, j, f)
+                wp.atomic_add(torque, j, t_j)
+                f_i = f_i - f
+                t_i = t_i - wp.cross(arm_i, f) - m_roll
+                if wp.static(record_flag):
+                    write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
+                                 sphere_contact_area(p, h_i, ri, d, r_star), f)
 
         pwp = pw[mat_i]
         mask = wall_mask[i]
@@ -265,5 +278,8 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool):
     return sphere_contacts
 
 
-#: the four compiled variants, keyed by (record, rolling): the hot path carries no record or rolling branches
-SPHERE_CONTACTS = {(r, o): _make_sphere_contacts(r, o) for r in (False, True) for o in (False, True)}
+#: the compiled variants, keyed by (record, rolling, linear): the hot path carries no record or rolling branches,
+#: and ``linear`` (one material, a linear particle-particle set, no rolling resistance anywhere) calls
+#: ``linear_contact_law`` with the one parameter set for every pair (about a fifth of the pair loop's cost)
+SPHERE_CONTACTS = {(r, o, lin): _make_sphere_contacts(r, o, lin) for r in (False, True) for o in (False, True)
+                   for lin in (False, True) if not (o and lin)}

@@ -74,31 +74,39 @@ def sphere_contact_law(
 
     Shapes: vectors are 3-vectors in the world frame; scalars SI (d m, m_eff kg, r_eff m, i_eff kg m^2, dt s).
     """
-    zero = Real(0.0)
+    if p.model != _MODEL_HERTZ:
+        force, xi, fn_abs = linear_contact_law(p, d, n, v_rel, xi_old, m_eff, dt)
+        torque, spring = rolling_resistance(p, fn_abs, w_rel, n, mr_old, p.k_n, r_eff, i_eff, dt)
+        return force, torque, xi, spring
     v_n = wp.dot(v_rel, n)
-    k_n = p.k_n
-    k_t = p.k_t
-    c_n = zero
-    c_t = zero
-    f_el = zero
-    k_tan = k_n
-    if p.model == _MODEL_HERTZ:
-        sqrt_rd = wp.sqrt(r_eff * d)
-        s_n = Real(2.0) * p.e_star * sqrt_rd
-        k_t = Real(8.0) * p.g_star * sqrt_rd
-        f_el = Real(2.0) / Real(3.0) * s_n * d
-        k_tan = s_n
-        c_n = Real(-2.0) * _SQRT_5_6 * p.beta * wp.sqrt(s_n * m_eff)
-        c_t = Real(-2.0) * _SQRT_5_6 * p.beta * wp.sqrt(k_t * m_eff)
-    else:
-        f_el = k_n * d
-        if p.zeta > zero:
-            c_n = Real(2.0) * p.zeta * wp.sqrt(k_n * m_eff)
-            c_t = p.damp_t * c_n
+    sqrt_rd = wp.sqrt(r_eff * d)
+    s_n = Real(2.0) * p.e_star * sqrt_rd
+    k_t = Real(8.0) * p.g_star * sqrt_rd
+    f_el = Real(2.0) / Real(3.0) * s_n * d
+    c_n = Real(-2.0) * _SQRT_5_6 * p.beta * wp.sqrt(s_n * m_eff)
+    c_t = Real(-2.0) * _SQRT_5_6 * p.beta * wp.sqrt(k_t * m_eff)
     f_n = f_el - c_n * v_n
     fn_abs = wp.abs(f_n)
-    force = f_n * n
-
     xi, f_t = tangential_slider(p, fn_abs, v_rel - v_n * n, n, xi_old, k_t, c_t, dt)
-    torque, spring = rolling_resistance(p, fn_abs, w_rel, n, mr_old, k_tan, r_eff, i_eff, dt)
-    return force + f_t, torque, xi, spring
+    torque, spring = rolling_resistance(p, fn_abs, w_rel, n, mr_old, s_n, r_eff, i_eff, dt)
+    return f_n * n + f_t, torque, xi, spring
+
+
+@wp.func
+def linear_contact_law(p: ContactParams, d: Real, n: Vec3, v_rel: Vec3, xi_old: Vec3, m_eff: Real, dt: Real):
+    """The linear spring-dashpot normal force and the tangential spring-slider, without the rolling part: force on
+    j (N), the new tangential history xi (m) and |F_n| (N). :func:`sphere_contact_law` of a linear contact set is
+    this plus ``rolling_resistance``; the contact kernel's variant for scenes whose particle pairs are all of one
+    linear contact set without rolling resistance calls it directly. Shapes and units as in
+    :func:`sphere_contact_law`."""
+    zero = Real(0.0)
+    v_n = wp.dot(v_rel, n)
+    c_n = zero
+    c_t = zero
+    if p.zeta > zero:
+        c_n = Real(2.0) * p.zeta * wp.sqrt(p.k_n * m_eff)
+        c_t = p.damp_t * c_n
+    f_n = p.k_n * d - c_n * v_n
+    fn_abs = wp.abs(f_n)
+    xi, f_t = tangential_slider(p, fn_abs, v_rel - v_n * n, n, xi_old, p.k_t, c_t, dt)
+    return f_n * n + f_t, xi, fn_abs

@@ -69,10 +69,12 @@ SMALL_POLY = 26  # a face of <= 6 vertices, cut by <= 12 planes and 6 box sides,
 # buffers [MV + MF, + 2 MP). Real: j's offsets [0, MF), vertex projections [MF, MF + MV), distances [.., + MP).
 SCRATCH_VEC3 = MAX_VERTS + MAX_FACES + 2 * MAX_POLY
 SCRATCH_REAL = MAX_FACES + MAX_VERTS + MAX_POLY
+SMALL_SCRATCH_VEC3 = SMALL_VERTS + SMALL_FACES + 2 * SMALL_POLY
+SMALL_SCRATCH_REAL = SMALL_FACES + SMALL_VERTS + SMALL_POLY
 _SV = wp.constant(SCRATCH_VEC3)
 _SR = wp.constant(SCRATCH_REAL)
-_SVS = wp.constant(SMALL_VERTS + SMALL_FACES + 2 * SMALL_POLY)
-_SRS = wp.constant(SMALL_FACES + SMALL_VERTS + SMALL_POLY)
+_SVS = wp.constant(SMALL_SCRATCH_VEC3)
+_SRS = wp.constant(SMALL_SCRATCH_REAL)
 _MV = wp.constant(MAX_VERTS)
 _MF = wp.constant(MAX_FACES)
 _MPL = wp.constant(MAX_POLY)
@@ -111,10 +113,11 @@ def _layout(mv: int, mf: int, mp: int):
     return lay
 
 __all__ = [
-    "MAX_FACES", "MAX_POLY", "MAX_VERTS", "SCRATCH_REAL", "SCRATCH_VEC3", "ShapeTable", "overlap_halfspace_kernel",
-    "overlap_pairs_kernel", "overlap_polyhedra", "overlap_polyhedra_moment", "overlap_polyhedra_scratch",
-    "overlap_polyhedron_halfspace", "overlap_polyhedron_halfspace_moment",
-    "overlap_polyhedron_halfspace_scratch", "pack_shapes",
+    "MAX_FACES", "MAX_POLY", "MAX_VERTS", "SCRATCH_REAL", "SCRATCH_VEC3", "SMALL_SCRATCH_REAL", "SMALL_SCRATCH_VEC3",
+    "ShapeTable", "overlap_halfspace_kernel", "overlap_pairs_kernel", "overlap_polyhedra", "overlap_polyhedra_moment",
+    "overlap_polyhedra_moment_scratch", "overlap_polyhedra_scratch", "overlap_polyhedron_halfspace",
+    "overlap_polyhedron_halfspace_moment", "overlap_polyhedron_halfspace_moment_scratch",
+    "overlap_polyhedron_halfspace_scratch", "pack_shapes", "scratch_layout",
 ]
 
 
@@ -829,6 +832,35 @@ def overlap_polyhedron_halfspace(table: ShapeTable, shape_i: int, plane_normal: 
 
 
 # ---------------------------------------------------------------------------------------------------------------
+# caller-owned scratch with the moment G (the contact kernel: one scratch per particle, reused over its pairs and
+# walls, so that the zeroing of the stack arrays is paid once per particle, not once per pair)
+
+
+@wp.func
+def scratch_layout(small: int):
+    """The scratch layout for ``small == 1`` (arrays of ``SMALL_SCRATCH_VEC3`` / ``SMALL_SCRATCH_REAL``, every shape
+    of the table small) or for the full size (``SCRATCH_VEC3`` / ``SCRATCH_REAL``)."""
+    if small == 1:
+        return _layout(_MVS, _MFS, _MPS)
+    return _layout(_MV, _MF, _MPL)
+
+
+@wp.func
+def overlap_polyhedra_moment_scratch(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat,
+                                     vb: wp.array(dtype=Vec3), rb: wp.array(dtype=Real), lay: _Layout):
+    """:func:`overlap_polyhedra_moment` on caller-provided scratch of layout ``lay`` (:func:`scratch_layout`)."""
+    return _overlap_core(table, shape_i, shape_j, rel_pos, rel_rot, vb, rb, lay)
+
+
+@wp.func
+def overlap_polyhedron_halfspace_moment_scratch(table: ShapeTable, shape_i: int, plane_normal: Vec3,
+                                                plane_offset: Real, vb: wp.array(dtype=Vec3),
+                                                rb: wp.array(dtype=Real), lay: _Layout):
+    """:func:`overlap_polyhedron_halfspace_moment` on caller-provided scratch of layout ``lay``."""
+    return _halfspace_core(table, shape_i, plane_normal, plane_offset, vb, rb, lay)
+
+
+# ---------------------------------------------------------------------------------------------------------------
 # batch kernels (Python API, tests, benchmarks)
 
 
@@ -849,6 +881,32 @@ def overlap_pairs_kernel(
     volume[t] = v
     centroid[t] = c
     vector_area[t] = s
+
+
+@wp.kernel
+def overlap_pairs_small_scratch_kernel(
+    table: ShapeTable,
+    shape_i: wp.array(dtype=wp.int32),
+    shape_j: wp.array(dtype=wp.int32),
+    rel_pos: wp.array(dtype=Vec3),
+    rel_rot: wp.array(dtype=Quat),
+    per: int,
+    volume: wp.array(dtype=Real),
+    centroid: wp.array(dtype=Vec3),
+    vector_area: wp.array(dtype=Vec3),
+):
+    """``per`` consecutive pairs per thread on one small scratch, as the contact kernel evaluates a particle's pairs
+    (every shape of ``table`` must be small; benchmarks)."""
+    t = wp.tid()
+    vb = wp.zeros(shape=_SVS, dtype=Vec3)
+    rb = wp.zeros(shape=_SRS, dtype=Real)
+    lay = _layout(_MVS, _MFS, _MPS)
+    for k in range(per):
+        q = t * per + k
+        v, c, s, g = _overlap_core(table, shape_i[q], shape_j[q], rel_pos[q], rel_rot[q], vb, rb, lay)
+        volume[q] = v
+        centroid[q] = c
+        vector_area[q] = s
 
 
 @wp.kernel

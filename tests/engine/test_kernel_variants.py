@@ -1,0 +1,50 @@
+"""The sphere contact kernel's compiled variants compute the same step.
+
+The ``linear`` variant (one material, linear law, no rolling resistance: ``linear_contact_law`` on the one
+parameter set) and the general variant (parameter lookup per pair, ``sphere_contact_law``) evaluate the same
+pure functions in the same order, so a run of each must agree bit for bit: positions, velocities, spins and the
+tangential histories after a few hundred steps of a polydisperse, frictional, damped pile in a box, with the
+contact tables of a record step equal too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tracdem import ContactModel, Scene
+from tracdem.simulation import Simulation
+
+
+def _scene() -> Scene:
+    rng = np.random.default_rng(5)
+    sc = Scene(gravity=(0.0, -9.81, 0.0))
+    sc.add_material("glass", density=2500.0)
+    model = ContactModel(model="linear", k_n=5000.0, k_t=2500.0, restitution=0.5, friction_static=0.5)
+    sc.set_contact("particle-particle", model)
+    sc.set_contact("particle-wall", ContactModel(model="linear", k_n=8000.0, k_t=4000.0, restitution=0.3,
+                                                 friction_static=0.8))
+    sc.add_box((0.0, 0.0, 0.0), (0.06, 0.2, 0.06), open_top=True, up=1)
+    g = np.stack(np.meshgrid(np.arange(5), np.arange(8), np.arange(5), indexing="ij"), axis=-1).reshape(-1, 3)
+    pos = 0.006 + 0.012 * g + rng.uniform(-0.001, 0.001, g.shape)
+    sc.add_spheres(pos, rng.uniform(0.004, 0.0058, len(pos)), material="glass",
+                   velocities=rng.normal(0.0, 0.05, g.shape))
+    return sc
+
+
+def test_linear_variant_equals_general(device):
+    runs = []
+    for linear in (True, False):
+        sim = Simulation(_scene(), dt=2e-5, device=device)
+        assert sim._linear_pairs  # the scene qualifies for the fast variant
+        sim._linear_pairs = linear
+        sim.step(5000)  # 0.1 s: the lattice collapses into a pile
+        fr = sim.frame()
+        runs.append((fr, {k: getattr(sim, k).numpy().copy() for k in ("pos", "vel", "omega")},
+                     sim.nbr.hist.numpy().copy()))
+    (fa, sa, ha), (fb, sb, hb) = runs
+    assert len(fa.contacts) > 150  # a pile with many contacts, not a gas
+    for k in sa:
+        np.testing.assert_array_equal(sa[k], sb[k])
+    np.testing.assert_array_equal(ha, hb)
+    for name in ("i", "j", "force", "point", "area", "depth"):
+        np.testing.assert_array_equal(getattr(fa.contacts, name), getattr(fb.contacts, name))
