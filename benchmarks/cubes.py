@@ -257,7 +257,7 @@ def contact_summary(sim) -> dict:
     pos = sim.pos.numpy()
     owner = np.repeat(np.arange(n), count)
     jj = sim.nbr.j.numpy()[:list_pairs]
-    r = sim.np_radius
+    r = sim.radius.numpy()  # slot order, as pos and the list
     d2 = np.sum((pos[jj] - pos[owner]) ** 2, axis=1)
     in_reach = int(np.count_nonzero(d2 < (r[owner] + r[jj]) ** 2))
     hist = {CONTACT_KINDS.get(int(k), str(int(k))): int(np.count_nonzero(kind == k)) for k in np.unique(kind)}
@@ -285,7 +285,7 @@ def describe_tracdem(sim, x_start: np.ndarray, rounds: list[dict], phase_steps: 
     import run as sphere_run  # benchmarks/run.py: the phase split is shared with the sphere benchmark
 
     n = sim.capacity
-    x_end = sim.pos.numpy().copy()
+    x_end = sim.by_id("pos")
     cs = contact_summary(sim)
     rates = [r["particle_steps_per_s"] for r in rounds]
     med = float(np.median(rates))

@@ -242,7 +242,7 @@ def timed_round(make_sim, n: int, steps: int):
     sim.step(WARMUP_STEPS)
     _sync(sim.device)
     setup_s = time.perf_counter() - t_setup
-    x_start = sim.pos.numpy().copy()
+    x_start = sim.by_id("pos")
     b0 = sim.nbr.builds
     load = os.getloadavg()[0]
     c0 = time.process_time()
@@ -269,7 +269,7 @@ def time_tracdem(rec: dict, steps: int, device: str):
 def describe_tracdem(sim, x_start: np.ndarray, rounds: list[dict], phase_steps: int) -> dict:
     """Contacts at the end of the last round and the phase split (run after it, on the same simulation)."""
     n = sim.capacity
-    x_end = sim.pos.numpy().copy()
+    x_end = sim.by_id("pos")
     fr = sim.frame()
     kind = np.asarray(fr.contacts.kind)
     n_pp = int(np.count_nonzero(kind == 0))

@@ -26,7 +26,7 @@ import math
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import warp as wp
@@ -85,6 +85,15 @@ def _insert_particles(
     omega_pred[i] = Vec3(Real(0.0), Real(0.0), Real(0.0))
     quat[i] = new_quat[k]
     active[i] = 1
+
+
+@wp.kernel
+def gather_rows(src_arr: wp.array(dtype=Any), src: wp.array(dtype=wp.int32), width: int,
+                out: wp.array(dtype=Any)):
+    """out[s * width + w] = src_arr[src[s] * width + w]: rows of ``width`` entries moved from slot src[s] to s."""
+    t = wp.tid()
+    s = t // width
+    out[t] = src_arr[src[s] * width + t - s * width]
 
 
 def _wall_prisms(scene: Scene, first_shape: int):
@@ -163,11 +172,15 @@ class Simulation:
     ``TimeStepError`` unless ``force_dt``. device: "cpu" (default) or "cuda"/"cuda:0". skin: neighbour-list skin
     (m), default 0.2 r_max. max_speed: m/s above which the run stops as a blow-up. seed: offsets the inlets' seeds.
     output_interval: s; with dt = "auto" the step is shortened to divide it, so that frames fall on its multiples.
+    sort_every: steps between reorderings of the particles in memory by cell of the neighbour grid (at the next
+    list rebuild; 0 = never; default: every 1000 steps from 16,384 particles up, never below, where the arrays
+    fit the caches). Particle ids never change: the device arrays (``pos``, ``vel``...) are in slot order,
+    ``slot_id`` maps a slot to its particle id, and frames, contacts and checkpoints speak of particle ids.
     """
 
     def __init__(self, scene: Scene, *, dt: float | str = "auto", device: str | None = None,
                  force_dt: bool = False, skin: float | None = None, seed: int = 0, max_speed: float = 1000.0,
-                 output_interval: float | None = None):
+                 output_interval: float | None = None, sort_every: int | None = None):
         scene.validate()
         self.scene = scene
         self.device = wp.get_device(device or "cpu")
@@ -196,6 +209,12 @@ class Simulation:
         if self.skin <= 0.0:
             raise ScenarioError("simulation.skin", f"must be > 0, got {skin!r}")
         self._build_state()
+        self.sort_every = int(sort_every) if sort_every is not None else (1000 if self.capacity >= 16384 else 0)
+        if self.sort_every < 0:
+            raise ScenarioError("simulation.sort_every", f"must be >= 0, got {sort_every!r}")
+        self._last_sort_step: int | None = None  # the first list build sorts when sorting is on
+        self.slot_id = wp.array(np.arange(self.capacity, dtype=np.int32), dtype=wp.int32, device=self.device)
+        self._slot_id_np = np.arange(self.capacity, dtype=np.int64)
         self.nbr = NeighborList(self.capacity, self.domain_lo, self.domain_hi, self.r_max, self.skin, self.device)
         self.nw = len(scene.walls)
         self.wall_hist = wp.zeros(max(1, self.capacity * self.nw), dtype=Vec3, device=self.device)
@@ -253,8 +272,8 @@ class Simulation:
             inertia = np.array([s.inertia for s in sc.shapes])[shp] * density[:, None] * float(sc.inertia_factor)
             self.shape = wp.array(shp, dtype=wp.int32, device=d)
             # reference area of the energy-conserving law: each particle's largest face area (m^2)
-            self.ref_area = wp.array(np.array([float(np.max(s.face_areas())) for s in sc.shapes])[shp], dtype=Real,
-                                     device=d)
+            self._np_ref_area = np.array([float(np.max(s.face_areas())) for s in sc.shapes])[shp]
+            self.ref_area = wp.array(self._np_ref_area, dtype=Real, device=d)
             prisms, prism_slots = _wall_prisms(sc, len(sc.shapes))
             self.shape_table = pack_shapes(list(sc.shapes) + prisms, device=d)
             self._small_shapes = bool(np.all(self.shape_table.small.numpy() == 1))  # the smaller scratch suffices
@@ -320,9 +339,58 @@ class Simulation:
         return int(self.scene.n_initial + sum(self.inserted))
 
     # ---- the step ------------------------------------------------------------------------------------------
+    def _sort_due(self) -> bool:
+        return self.sort_every > 0 and (self._last_sort_step is None
+                                        or self.step_count - self._last_sort_step >= self.sort_every)
+
+    def _model_arrays(self) -> list[tuple[str, np.ndarray, type]]:
+        """The per-particle model arrays on the device, with their id-ordered host originals."""
+        out = [("radius", self.np_radius, Real), ("mass", self.np_mass, Real), ("inv_mass", 1.0 / self.np_mass, Real),
+               ("inertia", self.np_inertia, Vec3), ("material", self.np_material, wp.int32)]
+        if self.polyhedra:
+            out += [("shape", self.np_shape, wp.int32), ("ref_area", self._np_ref_area, Real)]
+        return out
+
+    def _reorder(self) -> wp.array:
+        """Store the active particles in order of their cell (memory locality for the contact kernel: up to 3x
+        at 64k spheres inserted in random order), keeping the set of active slots (inlets fill their own
+        reserved slots). Every per-slot array is permuted in place; returns ``src`` (new slot -> old slot) for the
+        neighbour list's history carry-over. Between steps only, at a list rebuild."""
+        order = self.nbr.cell_order(self.pos, self.active)
+        slots = np.flatnonzero(self.active.numpy() != 0)
+        src = np.arange(self.capacity, dtype=np.int32)
+        src[slots] = order
+        self._last_sort_step = self.step_count
+        if np.array_equal(src[slots], slots):
+            return None
+        d = self.device
+        src_wp = wp.array(src, dtype=wp.int32, device=d)
+        for name in ("pos", "vel", "omega", "vel_pred", "omega_pred", "quat", "force", "torque", "wall_mask",
+                     "slot_id"):
+            a = getattr(self, name)
+            tmp = wp.empty_like(a)
+            wp.launch(gather_rows, dim=self.capacity, inputs=[a, src_wp, 1], outputs=[tmp], device=d)
+            setattr(self, name, tmp)
+        if self.nw:
+            for name in ("wall_hist", "wall_rhist"):
+                a = getattr(self, name)
+                tmp = wp.empty_like(a)
+                wp.launch(gather_rows, dim=self.capacity * self.nw, inputs=[a, src_wp, self.nw], outputs=[tmp],
+                          device=d)
+                setattr(self, name, tmp)
+        self._slot_id_np = self._slot_id_np[src]
+        self._set_model_arrays()
+        return src_wp
+
+    def _set_model_arrays(self) -> None:
+        ids = self._slot_id_np
+        for name, host, dtype in self._model_arrays():
+            setattr(self, name, wp.array(np.ascontiguousarray(host[ids]), dtype=dtype, device=self.device))
+
     def _rebuild(self) -> None:
+        src = self._reorder() if self._sort_due() else None
         wp.copy(self.x_ref, self.pos)
-        self.nbr.build(self.pos, self.radius, self.active)
+        self.nbr.build(self.pos, self.radius, self.active, src)
         wp.launch(near_walls, dim=self.capacity, inputs=[self.pos, self.radius, self.active, self.walls, self.skin],
                   outputs=[self.wall_near], device=self.device)
         if self.pair_rec.flag.shape[0] < self.nbr.pair_capacity:
@@ -352,7 +420,7 @@ class Simulation:
         act = self.active.numpy()[:n_act].astype(bool)
         near = act & np.all((pos > lo - 2 * self.r_max) & (pos < hi + 2 * self.r_max), axis=1)
         placed_p = [p for p in pos[near]]
-        placed_r = [r for r in self.np_radius[:n_act][near]]
+        placed_r = [r for r in self.np_radius[self._slot_id_np[:n_act]][near]]
         rng = self._inlet_rng[k]
         new_pos = []
         for r in radii:
@@ -438,7 +506,7 @@ class Simulation:
         self._forces_done = False
         flags = self._flags_view if self.device.is_cpu else self.flags.numpy()
         if flags[1] != 0:
-            particle = int(flags[1]) - 1
+            particle = int(self._slot_id_np[int(flags[1]) - 1])
             reason = {1: "a NaN or infinite value", 2: f"a speed above {self.max_speed} m/s",
                       3: "a position far outside the domain"}.get(int(flags[2]), "an invalid state")
             last = self._last_frame_time
@@ -464,18 +532,32 @@ class Simulation:
             self._compute_forces(True)
         elif not self._recorded:
             raise RuntimeError("the forces of this step were computed without records")
-        act = self.active.numpy().astype(bool)
-        ids = np.flatnonzero(act)
-        quat = self.quat.numpy()[ids].copy()
+        slots, ids = self._active_slots()
+        quat = self.quat.numpy()[slots].copy()
         pf = ParticleFrame(
-            id=ids.astype(np.int64), position=self.pos.numpy()[ids].copy(), velocity=self.vel.numpy()[ids].copy(),
-            angular_velocity=self.omega.numpy()[ids].copy(), orientation=quat, radius=self.np_radius[ids].copy(),
+            id=ids, position=self.pos.numpy()[slots].copy(), velocity=self.vel.numpy()[slots].copy(),
+            angular_velocity=self.omega.numpy()[slots].copy(), orientation=quat, radius=self.np_radius[ids].copy(),
             mass=self.np_mass[ids].copy(), material=self.np_material[ids].copy())
         contacts = self._contact_table()
         self.n_contacts = len(contacts)
         ke = 0.5 * float(np.sum(pf.mass * np.sum(pf.velocity**2, axis=1)))
         ke += self._rotational_energy(ids, quat, pf.angular_velocity)
         return Frame(step=self.step_count, time=self.time, particles=pf, contacts=contacts, kinetic_energy=ke)
+
+    def by_id(self, name: str) -> np.ndarray:
+        """A per-particle device array (``"pos"``, ``"vel"``, ``"omega"``, ``"quat"``, ``"active"``...) on the host,
+        in particle-id order (the device arrays are in slot order; see ``sort_every``)."""
+        a = getattr(self, name).numpy()
+        out = np.empty_like(a)
+        out[self._slot_id_np] = a
+        return out
+
+    def _active_slots(self) -> tuple[np.ndarray, np.ndarray]:
+        """The active slots in order of particle id, and those ids."""
+        slots = np.flatnonzero(self.active.numpy() != 0)
+        ids = self._slot_id_np[slots]
+        order = np.argsort(ids, kind="stable")
+        return slots[order], ids[order].astype(np.int64)
 
     def _contact_table(self) -> ContactTable:
         start = self.nbr.start.numpy()
@@ -487,20 +569,29 @@ class Simulation:
             owner = np.repeat(np.arange(self.capacity), count)
             k = np.flatnonzero(flag)
             kind = self.pair_kind.numpy()[k] if self.polyhedra else np.zeros(k.size, np.int8)
-            parts.append((owner[k], self.nbr.j.numpy()[k].astype(np.int64), kind, self.pair_rec, k))
+            parts.append((self._slot_id_np[owner[k]], self._slot_id_np[self.nbr.j.numpy()[k]], kind, self.pair_rec, k))
         if self.nw:
             wflag = self.wall_rec.flag.numpy()[: self.capacity * self.nw].astype(bool)
             k = np.flatnonzero(wflag)
             if k.size:
                 kind = self.wall_kind.numpy()[k] if self.polyhedra else np.ones(k.size, np.int8)
-                parts.append((k // self.nw, -1 - (k % self.nw).astype(np.int64), kind, self.wall_rec, k))
+                parts.append((self._slot_id_np[k // self.nw], -1 - (k % self.nw).astype(np.int64), kind, self.wall_rec, k))
         if not parts:
             return ContactTable.empty()
         cat = lambda name: np.concatenate([getattr(rec, name).numpy()[k] for *_, rec, k in parts])  # noqa: E731
+        i, j = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+        normal, force = cat("normal"), cat("force")
+        # pairs from the smaller particle id to the larger, whatever the slots (reordering): swapping the two
+        # reverses the normal and the force (on j from i)
+        swap = j > -1
+        swap[swap] = i[swap] > j[swap]
+        if swap.any():
+            i[swap], j[swap] = j[swap], i[swap].copy()
+            normal[swap] *= -1.0
+            force[swap] *= -1.0
         return ContactTable.from_force(
-            i=np.concatenate([p[0] for p in parts]), j=np.concatenate([p[1] for p in parts]),
-            kind=np.concatenate([p[2] for p in parts]), point=cat("point"), normal=cat("normal"),
-            depth=cat("depth"), volume=cat("volume"), area=cat("area"), force=cat("force"))
+            i=i, j=j, kind=np.concatenate([p[2] for p in parts]), point=cat("point"), normal=normal,
+            depth=cat("depth"), volume=cat("volume"), area=cat("area"), force=force)
 
     def _rotational_energy(self, ids: np.ndarray, quat: np.ndarray, omega: np.ndarray) -> float:
         """0.5 w_b . I w_b summed over ``ids`` (w_b the angular velocity in the body frame)."""
@@ -512,10 +603,10 @@ class Simulation:
         return 0.5 * float(np.sum(self.np_inertia[ids] * w_b * w_b))
 
     def kinetic_energy(self) -> float:
-        ids = np.flatnonzero(self.active.numpy().astype(bool))
-        v = self.vel.numpy()[ids]
+        slots, ids = self._active_slots()
+        v = self.vel.numpy()[slots]
         return 0.5 * float(np.sum(self.np_mass[ids] * np.sum(v * v, axis=1))) + self._rotational_energy(
-            ids, self.quat.numpy()[ids], self.omega.numpy()[ids])
+            ids, self.quat.numpy()[slots], self.omega.numpy()[slots])
 
     # ---- checkpoints ---------------------------------------------------------------------------------------
     def checkpoint_arrays(self) -> tuple[dict[str, np.ndarray], dict]:
@@ -523,12 +614,13 @@ class Simulation:
             raise RuntimeError("checkpoints are taken at the start of a step")
         arrays = {name: getattr(self, name).numpy().copy()
                   for name in ("pos", "vel", "omega", "vel_pred", "omega_pred", "quat", "active", "x_ref", "wall_hist", "wall_rhist",
-                               "wall_mask", "wall_near", "flags")}
+                               "wall_mask", "wall_near", "flags", "slot_id")}
         arrays.update(self.nbr.state_arrays())
         attrs = {"step": int(self.step_count), "dt": float(self.dt), "seed": self.seed,
                  "needs_rebuild": bool(self._needs_rebuild), "inserted": json.dumps(self.inserted),
                  "inlet_rng": json.dumps([r.bit_generator.state for r in self._inlet_rng]),
-                 "skin": self.skin, "max_speed": self.max_speed}
+                 "skin": self.skin, "max_speed": self.max_speed, "sort_every": self.sort_every,
+                 "last_sort_step": -1 if self._last_sort_step is None else int(self._last_sort_step)}
         return arrays, attrs
 
     def save_checkpoint(self, path: Path) -> None:
@@ -547,6 +639,12 @@ class Simulation:
                             ("x_ref", Vec3), ("wall_hist", Vec3), ("wall_rhist", Vec3), ("wall_mask", wp.int32), ("wall_near", wp.int32),
                             ("flags", wp.int32)):
             setattr(self, name, wp.array(arrays[name], dtype=dtype, device=d))
+        slot_id = arrays.get("slot_id", np.arange(self.capacity, dtype=np.int32))
+        self.slot_id = wp.array(slot_id, dtype=wp.int32, device=d)
+        self._slot_id_np = np.asarray(slot_id, dtype=np.int64)
+        self._set_model_arrays()
+        last = int(attrs.get("last_sort_step", -1))
+        self._last_sort_step = None if last < 0 else last
         self.nbr.load_state(arrays)
         if self.pair_rec.flag.shape[0] < self.nbr.pair_capacity:
             self.pair_rec = _records(self.nbr.pair_capacity, d)
@@ -571,7 +669,8 @@ class Simulation:
         scenario = load_scenario(out_dir / "scenario.toml")
         _, attrs = read_checkpoint(out_dir / CHECKPOINT_NAME)
         sim = cls(scenario.scene, dt=float(attrs["dt"]), device=device or scenario.run.device, force_dt=True,
-                  skin=float(attrs["skin"]), seed=int(attrs["seed"]), max_speed=float(attrs["max_speed"]))
+                  skin=float(attrs["skin"]), seed=int(attrs["seed"]), max_speed=float(attrs["max_speed"]),
+                  sort_every=int(attrs["sort_every"]) if "sort_every" in attrs else None)
         sim.load_checkpoint(out_dir / CHECKPOINT_NAME)
         sim.scenario = scenario
         return sim

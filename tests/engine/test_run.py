@@ -55,24 +55,27 @@ seed = 3
 
 
 def _state(sim: Simulation) -> dict[str, np.ndarray]:
-    return {k: getattr(sim, k).numpy().copy() for k in ("pos", "vel", "omega", "quat", "active")}
+    return {k: sim.by_id(k) for k in ("pos", "vel", "omega", "quat", "active")}
 
 
-def test_resume_gives_the_uninterrupted_state(tmp_path, device):
+@pytest.mark.parametrize("sort_every", [None, 25])  # 25: reordering in memory at list rebuilds (test_sorting.py)
+def test_resume_gives_the_uninterrupted_state(tmp_path, device, sort_every):
     sc = parse_scenario(SCENARIO)
     full = tmp_path / "full"
-    sim = Simulation(sc.scene, dt=sc.run.dt, device=device)
+    sim = Simulation(sc.scene, dt=sc.run.dt, device=device, sort_every=sort_every)
     sim.run(sc.run.end_time, out_dir=full, output_interval=sc.run.output_interval,
             checkpoint_interval=sc.run.checkpoint_interval, vtk=False, scenario_text=sc.text)
     ref = _state(sim)
     assert sum(sim.inserted) == 60
 
     part = tmp_path / "part"
-    first = Simulation(sc.scene, dt=sc.run.dt, device=device)
+    first = Simulation(sc.scene, dt=sc.run.dt, device=device, sort_every=sort_every)
     first.run(0.03, out_dir=part, output_interval=sc.run.output_interval,
               checkpoint_interval=sc.run.checkpoint_interval, vtk=False, scenario_text=sc.text)
     resumed = Simulation.from_checkpoint(part, device=device)
     assert resumed.step_count == int(round(0.02 / sc.run.dt))  # the last checkpoint before t = 0.03
+    if sort_every:
+        assert resumed.sort_every == sort_every and not np.array_equal(resumed._slot_id_np, np.arange(60))
     resumed.run(sc.run.end_time, out_dir=part, output_interval=sc.run.output_interval,
                 checkpoint_interval=sc.run.checkpoint_interval, vtk=False, resume=True)
     got = _state(resumed)

@@ -93,6 +93,7 @@ def build_pairs(
     old_j: wp.array(dtype=wp.int32),
     old_hist: wp.array(dtype=Vec3),
     old_rhist: wp.array(dtype=Vec3),
+    src: wp.array(dtype=wp.int32),
     pair_start: wp.array(dtype=wp.int32),
     pair_count: wp.array(dtype=wp.int32),
     pair_j: wp.array(dtype=wp.int32),
@@ -100,7 +101,12 @@ def build_pairs(
     pair_rhist: wp.array(dtype=Vec3),
 ):
     """fill == 0: count the pairs (i, j > i) of each i into pair_count. fill == 1: write them at pair_start[i]
-    (capacity was checked on the host) and carry the tangential history over from the old list."""
+    (capacity was checked on the host) and carry the tangential history over from the old list.
+
+    ``src[i]`` is the slot that particle i held when the old list was built (the identity, except right after
+    ``Simulation`` reordered the particles by cell): the old entry of the pair sits in the row of the smaller old
+    slot; where the order of the two flipped, its histories (j's tangential displacement relative to i, the
+    rolling torque on j) change sign."""
     i = wp.tid()
     if particle_cell[i] < 0:
         if fill == 0:
@@ -113,8 +119,7 @@ def build_pairs(
     base = int(0)
     if fill == 1:
         base = pair_start[i]
-    o0 = old_start[i]
-    o1 = o0 + old_count[i]
+    oi = src[i]
     for dz in range(-1, 2):
         z = c[2] + dz
         if z >= 0 and z < dims[2]:
@@ -136,10 +141,17 @@ def build_pairs(
                                             pair_j[slot] = j
                                             h = Vec3(Real(0.0), Real(0.0), Real(0.0))
                                             hr = h
-                                            for m in range(o0, o1):
-                                                if old_j[m] == j:
+                                            oj = src[j]
+                                            row = wp.min(oi, oj)
+                                            other = wp.max(oi, oj)
+                                            o0 = old_start[row]
+                                            for m in range(o0, o0 + old_count[row]):
+                                                if old_j[m] == other:
                                                     h = old_hist[m]
                                                     hr = old_rhist[m]
+                                            if oj < oi:
+                                                h = -h
+                                                hr = -hr
                                             pair_hist[slot] = h
                                             pair_rhist[slot] = hr
                                         n += 1
@@ -194,14 +206,35 @@ class NeighborList:
         self.rhist = wp.zeros(cap, dtype=Vec3, device=device)
         self.old_rhist = wp.zeros(cap, dtype=Vec3, device=device)
         self.builds = 0
+        self.identity = wp.array(np.arange(self.n, dtype=np.int32), dtype=wp.int32, device=device)
+
+    def cell_order(self, pos: wp.array, active: wp.array) -> np.ndarray:
+        """The active particles ordered by cell of the grid (x fastest, then y, then z; by slot within a cell), on
+        the host: the order in which ``Simulation`` stores them for memory locality."""
+        self.cell_count.zero_()
+        self.cell_fill.zero_()
+        wp.launch(assign_cells, dim=self.n, inputs=[pos, active, self.lo, 1.0 / self.h, self.dims],
+                  outputs=[self.particle_cell, self.cell_count], device=self.device)
+        wp.utils.array_scan(self.cell_count, self.cell_start, inclusive=False)
+        wp.launch(scatter_cells, dim=self.n, inputs=[self.particle_cell, self.cell_start, self.cell_fill],
+                  outputs=[self.cell_particles], device=self.device)
+        n_act = int(np.count_nonzero(self.particle_cell.numpy() >= 0))
+        order = self.cell_particles.numpy()[:n_act].copy()
+        if not self.device.is_cpu:  # atomics fill a cell in any order on a GPU: by slot within each cell
+            cells = self.particle_cell.numpy()[order]
+            order = order[np.lexsort((order, cells))]
+        return order
 
     @property
     def pair_capacity(self) -> int:
         return int(self.j.shape[0])
 
-    def build(self, pos: wp.array, radius: wp.array, active: wp.array) -> int:
-        """Rebuild from the current positions; returns the number of pairs in the list."""
+    def build(self, pos: wp.array, radius: wp.array, active: wp.array, src: wp.array | None = None) -> int:
+        """Rebuild from the current positions; returns the number of pairs in the list. ``src``: the old slot of
+        each particle when they were reordered since the last build (see ``build_pairs``), else None."""
         d = self.device
+        if src is None:
+            src = self.identity
         # the current list becomes the old one (its history is carried over)
         self.start, self.old_start = self.old_start, self.start
         self.count, self.old_count = self.old_count, self.count
@@ -218,7 +251,7 @@ class NeighborList:
                   outputs=[self.cell_particles], device=d)
         common = [pos, radius, self.particle_cell, self.cell_start, self.cell_count, self.cell_particles,
                   self.lo, inv_h, self.dims, self.skin]
-        olds = [self.old_start, self.old_count, self.old_j, self.old_hist, self.old_rhist]
+        olds = [self.old_start, self.old_count, self.old_j, self.old_hist, self.old_rhist, src]
         wp.launch(build_pairs, dim=self.n, inputs=common + [0] + olds,
                   outputs=[self.start, self.count, self.j, self.hist, self.rhist], device=d)
         wp.utils.array_scan(self.count, self.start, inclusive=False)
