@@ -168,7 +168,8 @@ def run(
 
     try:
         sim = Simulation(sc.scene, dt=sc.run.dt, device=device, force_dt=force_dt or sc.run.force_dt,
-                         skin=sc.run.skin, seed=sc.run.seed, output_interval=sc.run.output_interval)
+                         skin=sc.run.skin, seed=sc.run.seed, output_interval=sc.run.output_interval,
+                         sort_every=sc.run.sort_every)
     except ScenarioError as e:
         raise _fail_scenario(e) from None
     out_dir = out if out is not None else Path("out") / scenario.stem

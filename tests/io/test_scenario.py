@@ -239,10 +239,11 @@ def test_load_from_path_or_text(tmp_path: Path):
 def test_settings_reach_the_run_config():
     text = edit("output_interval = 0.01", 'output_interval = 0.01\ndt = 2e-5\nforce_dt = true\n'
                 'checkpoint_interval = 0.05\ndevice = "cuda:0"\nvtk = false\nskin = 0.001\nseed = 7\n'
-                'gravity = [0.0, 0.0, -9.81]')
+                'sort_every = 200\ngravity = [0.0, 0.0, -9.81]')
     sc = parse_scenario(text)
     assert sc.run == RunConfig(end_time=0.1, dt=2e-5, force_dt=True, output_interval=0.01,
-                               checkpoint_interval=0.05, device="cuda:0", vtk=False, skin=0.001, seed=7)
+                               checkpoint_interval=0.05, device="cuda:0", vtk=False, skin=0.001, seed=7,
+                               sort_every=200)
     assert sc.run.checkpoint_every == 0.05
     assert np.allclose(sc.scene.gravity, (0.0, 0.0, -9.81))
 
@@ -366,6 +367,8 @@ def test_range_errors_name_field_and_limit(old: str, new: str, field: str, limit
 def test_range_error_names_the_unit():
     assert "must be > 0 kg/m^3, got -2" in str(error_of(edit("density = 2000.0", "density = -2")))
     assert "must be > 0 m, got -0.005" in str(error_of(edit("radius = 0.005", "radius = -0.005")))
+    err = error_of(edit("output_interval = 0.01", "output_interval = 0.01\nsort_every = -1"))
+    assert err.field == "simulation.sort_every" and "-1" in str(err)
 
 
 @pytest.mark.parametrize("old, new, field, words", [

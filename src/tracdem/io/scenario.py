@@ -139,6 +139,9 @@ class SimulationSection(_Section):
     vtk: bool = _f(True, unit="-", doc="also write VTK/PVD files for ParaView")
     skin: float | None = _f(None, unit="m", doc="neighbour-list skin (default: chosen automatically)", gt=0)
     seed: int = _f(0, unit="-", doc="base seed of every random generator (lattice jitter, inlets)", ge=0)
+    sort_every: int | None = _f(
+        None, unit="-", doc="steps between reorderings of the particles in memory by grid cell, at a list rebuild "
+                            "(0 = never; default: every 1000 steps from 16,384 particles up)", ge=0)
     gravity: Vec3 = _f([0.0, -9.81, 0.0], unit="m/s^2", doc="gravitational acceleration")
     inertia_factor: float = _f(
         1.0, unit="-", doc="factor on every polyhedron's principal moments (the paper's modified inertia tensor; "
@@ -755,7 +758,8 @@ class RunConfig:
 
     end_time: s; dt: s or "auto"; force_dt: run above the stability estimate; output_interval: s;
     checkpoint_interval: s, None = every output frame; device: Warp device; vtk: write VTK/PVD too;
-    skin: neighbour-list skin in m, None = automatic; seed: base random seed.
+    skin: neighbour-list skin in m, None = automatic; seed: base random seed; sort_every: steps between
+    reorderings in memory, None = automatic (``Simulation``).
     """
 
     end_time: float
@@ -767,6 +771,7 @@ class RunConfig:
     vtk: bool = True
     skin: float | None = None
     seed: int = 0
+    sort_every: int | None = None
 
     @property
     def checkpoint_every(self) -> float:
@@ -947,7 +952,7 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
         scene.validate()
     run = RunConfig(end_time=s.end_time, dt=s.dt, force_dt=s.force_dt, output_interval=s.output_interval,
                     checkpoint_interval=s.checkpoint_interval, device=s.device, vtk=s.vtk, skin=s.skin,
-                    seed=s.seed)
+                    seed=s.seed, sort_every=s.sort_every)
     return scene, run, shapes
 
 

@@ -329,7 +329,7 @@ def _run(folder: Path, device: str | None, status: dict[str, Any], attempt: dict
             sim = None
     if sim is None:
         sim = Simulation(sc.scene, dt=run.dt, device=dev, force_dt=run.force_dt, skin=run.skin, seed=run.seed,
-                         output_interval=run.output_interval)
+                         output_interval=run.output_interval, sort_every=run.sort_every)
     status["progress"] = {"time": float(sim.time), "end_time": float(run.end_time), "step": int(sim.step_count),
                           "updated": _now()}
     attempt["updated"] = status["progress"]["updated"]
