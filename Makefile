@@ -27,6 +27,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/sorting.py
 	$(BIN)/python benchmarks/overlap_bench.py
 	$(BIN)/python benchmarks/cubes.py
 	$(BIN)/python benchmarks/analysis_bench.py
