@@ -105,3 +105,41 @@ def test_reordering_run_matches_plain_run(device):
     fa = np.array([a.contacts.force[ka[p]] for p in sorted(common)])
     fb = np.array([b.contacts.force[kb[p]] for p in sorted(common)])
     np.testing.assert_allclose(fb, fa, rtol=0, atol=1e-4 * np.abs(fa).max())
+
+
+def test_reordering_polyhedra_keeps_shapes_with_their_particles(device):
+    """Mixed shapes dropped in random order: the shape, mass and inertia of each slot follow its particle, so a
+    reordering run ends where the plain one does (to rounding) and every particle keeps its own mass."""
+    from scipy.spatial.transform import Rotation
+
+    from tracdem.shapes import ConvexPolyhedron
+
+    shapes = [ConvexPolyhedron.cube(0.01), ConvexPolyhedron.cuboid(0.02, 0.006, 0.012),
+              ConvexPolyhedron.octahedron(0.012)]
+    frames = []
+    for every in (0, 3):
+        rng = np.random.default_rng(11)
+        sc = Scene(gravity=(0.0, -9.81, 0.0))
+        sc.add_material("m", density=1500.0)
+        law = ContactModel(model="volume", k_n=5e7, k_t=2.5e7, restitution=0.3, friction_static=0.5)
+        sc.set_contact("particle-particle", law)
+        sc.set_contact("particle-wall", law)
+        sc.add_box((0.0, 0.0, 0.0), (0.06, 0.2, 0.06), open_top=True, up=1)
+        g = np.stack(np.meshgrid(np.arange(3), np.arange(4), np.arange(3), indexing="ij"), axis=-1).reshape(-1, 3)
+        pos = 0.012 + 0.018 * g + rng.uniform(-0.001, 0.001, g.shape)
+        pos = pos[rng.permutation(len(pos))]
+        for k, shape in enumerate(shapes):
+            sel = pos[k::3]
+            sc.add_polyhedra(shape, sel, material="m", velocities=np.tile([0.0, -0.5, 0.0], (len(sel), 1)),
+                             orientations=Rotation.random(len(sel), random_state=rng).as_quat())
+        sim = Simulation(sc, dt="auto", device=device, sort_every=every)
+        sim.step(6000)  # thrown down at 0.5 m/s: they hit the floor and each other
+        frames.append(sim.frame())
+        if every:
+            assert sim.nbr.builds > 5 and not np.array_equal(sim._slot_id_np, np.arange(sim.capacity))
+            np.testing.assert_array_equal(sim.mass.numpy(), sim.np_mass[sim._slot_id_np])
+    a, b = frames
+    assert len(a.contacts) > 10
+    np.testing.assert_array_equal(a.particles.mass, b.particles.mass)
+    np.testing.assert_allclose(b.particles.position, a.particles.position, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(b.particles.orientation, a.particles.orientation, rtol=0, atol=1e-6)
