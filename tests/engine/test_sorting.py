@@ -98,6 +98,9 @@ def test_reordering_run_matches_plain_run(device):
     np.testing.assert_array_equal(a.particles.id, b.particles.id)
     np.testing.assert_array_equal(a.particles.radius, b.particles.radius)
     np.testing.assert_allclose(b.particles.position, a.particles.position, rtol=0, atol=1e-7)
+    for fr in (a, b):  # a pair is listed once, from the smaller id to the larger, whatever the slots
+        pair = fr.contacts.j >= 0
+        assert np.all(fr.contacts.i[pair] < fr.contacts.j[pair])
     ka = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(a.contacts.i, a.contacts.j))}
     kb = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(b.contacts.i, b.contacts.j))}
     common = set(ka) & set(kb)
