@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-peers reproduce clean
+.PHONY: demo test bench bench-peers reproduce check-cuda clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -35,6 +35,11 @@ bench: $(STAMP)
 bench-peers: $(STAMP)
 	$(BIN)/python benchmarks/run.py --peers
 	$(BIN)/python benchmarks/cubes.py --peers
+
+# every kernel module built for CUDA (sm_90) through Warp's NVRTC, no GPU needed (the polyhedron kernels take
+# minutes); the test suite builds the light ones (tests/test_cuda_codegen.py)
+check-cuda: $(STAMP)
+	$(BIN)/python tests/cuda_codegen.py --all
 
 clean:
 	rm -rf $(VENV) out build src/*.egg-info

@@ -96,6 +96,10 @@ def gather_rows(src_arr: wp.array(dtype=Any), src: wp.array(dtype=wp.int32), wid
     out[t] = src_arr[src[s] * width + t - s * width]
 
 
+for _t in (Vec3, Quat, wp.int32):  # the concrete overloads, declared so that ahead-of-time builds include them
+    wp.overload(gather_rows, {"src_arr": wp.array(dtype=_t), "out": wp.array(dtype=_t)})
+
+
 def _wall_prisms(scene: Scene, first_shape: int):
     """The solid prisms of the polygon walls for polyhedra (``tracdem.collide.polyhedra``): for each polygon two
     right prisms of depth 4 R_max (R_max the largest bounding radius of the scene's shapes; a particle whose centroid
