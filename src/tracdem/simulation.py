@@ -104,8 +104,10 @@ def _wall_prisms(scene: Scene, first_shape: int):
     """The solid prisms of the polygon walls for polyhedra (``tracdem.collide.polyhedra``): for each polygon two
     right prisms of depth 4 R_max (R_max the largest bounding radius of the scene's shapes; a particle whose centroid
     lies on one side reaches at most R_max into the other), one behind it (on -normal) and one in front, so that the
-    two-sided polygon is solid on the side away from the particle. Returns the shapes (to append to the ShapeTable
-    from index ``first_shape``) and, per wall, two (shape index, position, quaternion) slots (-1 for planes)."""
+    two-sided polygon is solid on the side away from the particle. A particle pushed so deep that its centroid
+    crosses the polygon's plane meets the other prism and is pushed on through (as a sphere is by a thin plate).
+    Returns the shapes (to append to the ShapeTable from index ``first_shape``) and, per wall, two (shape index,
+    position, quaternion) slots (-1 for planes)."""
     from tracdem.shapes.polyhedron import ConvexPolyhedron
 
     depth = 4.0 * max(s.bounding_radius for s in scene.shapes)
