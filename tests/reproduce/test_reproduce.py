@@ -128,13 +128,17 @@ def test_perturbed_network_claims_fail():
     fails."""
     good = {"same_max": False, "max_force": 19.6, "traction_at_max_force": 4.5e4, "area_at_max_force": 4.3e-4,
             "max_traction": 9.3e4, "force_at_max_traction": 17.0, "area_at_max_traction": 1.8e-4,
-            "jaccard": 0.0, "spearman": 0.55, "force_area_spearman": 0.77, "max_force_traction_rank": 0.2,
-            "kinetic_energy": 1e-6}
+            "jaccard": 0.0, "spearman": 0.55, "force_area_spearman": 0.77, "max_force_traction_rank": 0.0,
+            "n_pair_contacts": 9, "kinetic_energy": 1e-6}
     sept = get_case("septenary").check
     assert not _failed(sept(good, False))
-    assert _failed(sept(dict(good, same_max=True, jaccard=1.0), False)) == {
+    assert _failed(sept(dict(good, same_max=True, jaccard=1.0, max_force_traction_rank=4 / 9), False)) == {
         "the contact with the largest force is not the one with the largest traction",
-        "top-10 % force and top-10 % traction contacts mostly differ (Jaccard)"}
+        "top-10 % force and top-10 % traction contacts mostly differ (Jaccard)",
+        "the largest force has the lowest contact pressure (rank of its traction from the lowest)"}
+    ranked = {c.name: c.measured for c in sept(dict(good, max_force_traction_rank=4 / 9), False)}
+    assert ranked["the largest force has the lowest contact pressure (rank of its traction from the lowest)"] == \
+        "5th lowest of 9"
 
     large = dict(good, counts=[102, 172, 282, 300, 300], corner_distance_top_force=0.08,
                  corner_distance_top_traction=0.15, corner_distance_all=0.12, surface_depth_top_force=0.05,

@@ -9,8 +9,8 @@ Measured over the particle-particle contacts of the last frame (the statistics' 
 in the figure but left out of the comparison): whether the contact with the largest |F| is the one with the
 largest |F|/A; the Spearman rank correlation of force and traction and the Jaccard overlap of their top 10 %
 (``tracdem.analysis.stats``); the Spearman correlation of force and area ("large forces on large areas"); and
-where the largest-force contact's traction ranks among all tractions ("the lowest contact pressure": in the
-lower half). The scene is small (seven cubes, 60,000 steps, seconds): the quick case is the full case.
+where the largest-force contact's traction ranks among all tractions (the paper's "the lowest contact
+pressure", checked as stated: its traction is the lowest; the rank is the measured value). The scene is small (seven cubes, 60,000 steps, seconds): the quick case is the full case.
 """
 
 from __future__ import annotations
@@ -38,8 +38,19 @@ def measure(out_dir: Path, quick: bool) -> tuple[dict, list[Path], list[str]]:
             figures += save_figure(fig, out_dir / f"septenary_networks_{plane}.png")
             close(fig)
     notes = ["Scenario septenary.toml as it is (dt = 5e-5 s, the paper's; 3 s); the quick case is the full case. "
-             "The comparison uses the particle-particle contacts of the last frame."]
+             "The comparison uses the particle-particle contacts of the last frame.",
+             "'Lowest contact pressure' is checked as the paper states it: the largest-force contact has the lowest "
+             "traction of all. The largest forces do sit on large areas (the force-area rank correlation); whether "
+             "the largest one also has the lowest traction depends on the few contacts of seven cubes."]
     return m, figures, notes
+
+
+def _rank_text(share, n) -> str:
+    """'k-th lowest of n' from the share of the n contacts with a lower traction."""
+    if share is None or not n:
+        return "-"
+    k = int(round(float(share) * int(n))) + 1
+    return f"{k}{'st' if k == 1 else 'nd' if k == 2 else 'rd' if k == 3 else 'th'} lowest of {int(n)}"
 
 
 def check(m: dict, quick: bool) -> list:
@@ -60,8 +71,10 @@ def check(m: dict, quick: bool) -> list:
         info("Spearman rank correlation of force and traction", "< 1 (complementary)", m.get("spearman", nan)),
         above("large forces sit on large areas (Spearman of force and area)", 0.0, m.get("force_area_spearman"),
               paper_text="largest forces on large areas"),
-        below("the largest force has one of the lowest tractions (its traction percentile)", 0.5,
-              m.get("max_force_traction_rank"), paper_text="lowest contact pressure"),
+        true("the largest force has the lowest contact pressure (rank of its traction from the lowest)",
+             "lowest contact pressure", _rank_text(m.get("max_force_traction_rank"), m.get("n_pair_contacts")),
+             m.get("max_force_traction_rank") == 0.0, tolerance="the lowest",
+             value=m.get("max_force_traction_rank", nan)),
         below("settled: kinetic energy at the end", 1e-3, m.get("kinetic_energy"), unit="J",
               paper_text="settled"),
     ]
