@@ -239,6 +239,7 @@ class Simulation:
         self._linear_pairs = bool(len(scene.materials) == 1 and not self._rolling and pp_set is not None
                                   and pp_set.model == "linear")
         self.step_count = 0
+        self.use_step_graph = True  # plain steps replay one captured graph (``_step_graph``); False: two launches
         self._needs_rebuild = True
         self._forces_done = False
         self._cmds: dict = {}
@@ -464,17 +465,47 @@ class Simulation:
         self.inserted[k] += m
         self._needs_rebuild = True
 
-    def _launch(self, key, make) -> None:
-        """Launch through a recorded command (4-11 us instead of 24-79 us of argument packing on the CPU).
-        ``make()`` returns ``(kernel, inputs, outputs)`` and is called only to record the command; commands are
-        re-recorded whenever an array they hold is replaced (rebuild, insertion, checkpoint load)."""
+    def _command(self, key, make):
+        """The recorded command of ``key`` (4-11 us a launch instead of 24-79 us of argument packing on the CPU).
+        ``make()`` returns ``(kernel, inputs, outputs)`` and is called only to record the command; commands (and
+        the step graph) are re-recorded whenever an array they hold is replaced (rebuild, insertion, checkpoint
+        load: ``self._cmds.clear()``)."""
         cmd = self._cmds.get(key)
         if cmd is None:
             kernel, inputs, outputs = make()
             cmd = wp.launch(kernel, dim=self.capacity, inputs=inputs, outputs=outputs, device=self.device,
                             record_cmd=True)
             self._cmds[key] = cmd
-        cmd.launch()
+        return cmd
+
+    def _launch(self, key, make) -> None:
+        self._command(key, make).launch()
+
+    def _step_graph(self):
+        """One plain step (contact forces without records, then the integrator) as a captured graph: replayed in
+        well under a microsecond instead of two command launches (about 10 us each on the CPU: 5-10 % of a step
+        at 1,000 spheres). The same kernels on the same arrays, so the same results to the bit."""
+        g = self._cmds.get("step_graph")
+        if g is None:
+            forces = self._command(("forces", False), lambda: self._force_launch(False))
+            integrate = self._command("integrate", self._integrate_launch)
+            with wp.ScopedCapture(device=self.device) as cap:
+                forces.launch()
+                integrate.launch()
+            g = self._cmds["step_graph"] = cap.graph
+        return g
+
+    def _advance(self) -> None:
+        """One whole step without records: by the step graph when nothing has to happen on the host first (no
+        insertion due, no list rebuild), else launch by launch."""
+        if (not self.use_step_graph or self._forces_done or self._needs_rebuild
+                or (self.scene.inlets and self.step_count % self._insert_every == 0)):
+            self._compute_forces(False)
+            self._integrate()
+            return
+        wp.capture_launch(self._step_graph())
+        self._recorded = False
+        self._after_integrate()
 
     def _force_launch(self, record: bool):
         if self.polyhedra:
@@ -503,12 +534,19 @@ class Simulation:
         self._forces_done = True
         self._recorded = record
 
-    def _integrate(self) -> None:
-        self._launch("integrate", lambda: (integrate_bodies, [
+    def _integrate_launch(self):
+        return integrate_bodies, [
             self.inv_mass, self.inertia, self.active, self.gravity, self.dt, 0.5 * self.skin, self.max_speed,
-            self.sanity_lo, self.sanity_hi, self.x_ref],
-            [self.pos, self.vel, self.quat, self.omega, self.vel_pred, self.omega_pred, self.force, self.torque,
-             self.flags]))
+            self.sanity_lo, self.sanity_hi, self.x_ref], [
+            self.pos, self.vel, self.quat, self.omega, self.vel_pred, self.omega_pred, self.force, self.torque,
+            self.flags]
+
+    def _integrate(self) -> None:
+        self._launch("integrate", self._integrate_launch)
+        self._after_integrate()
+
+    def _after_integrate(self) -> None:
+        """The integrator's flags: blow-up (raises), list rebuild due; then the step count."""
         self._forces_done = False
         flags = self._flags_view if self.device.is_cpu else self.flags.numpy()
         if flags[1] != 0:
@@ -528,8 +566,7 @@ class Simulation:
     def step(self, n: int = 1) -> None:
         """Advance n steps."""
         for _ in range(int(n)):
-            self._compute_forces(False)
-            self._integrate()
+            self._advance()
 
     # ---- snapshots -----------------------------------------------------------------------------------------
     def frame(self) -> Frame:
@@ -762,7 +799,9 @@ class Simulation:
                     self.save_checkpoint(out_dir / CHECKPOINT_NAME)
                 first = False
                 record = writer is not None and (s % out_every == 0 or s >= steps_total)
-                if not self._forces_done:
+                if not record and s < steps_total:
+                    self._advance()
+                elif not self._forces_done:
                     self._compute_forces(record)
                     if record:
                         fr = self.frame()
@@ -772,7 +811,8 @@ class Simulation:
                         self._last_frame_time = fr.time
                 if s >= steps_total:
                     break
-                self._integrate()
+                if record:
+                    self._integrate()
                 if progress is not None:
                     now = _time.perf_counter()
                     if now - last_report > 0.25 or self.step_count >= steps_total:

@@ -1,4 +1,4 @@
-"""The sphere contact kernel's compiled variants compute the same step.
+"""The sphere contact kernel's compiled variants, and the captured step graph, compute the same step.
 
 The ``linear`` variant (one material, linear law, no rolling resistance: ``linear_contact_law`` on the one
 parameter set) and the general variant (parameter lookup per pair, ``sphere_contact_law``) evaluate the same
@@ -48,3 +48,22 @@ def test_linear_variant_equals_general(device):
     np.testing.assert_array_equal(ha, hb)
     for name in ("i", "j", "force", "point", "area", "depth"):
         np.testing.assert_array_equal(getattr(fa.contacts, name), getattr(fb.contacts, name))
+
+
+def test_step_graph_equals_launches(device):
+    """Plain steps replay one captured graph of the two launches; with it off the same run must agree bit for bit
+    (rebuilds and inlet insertions, which fall back to launches, included)."""
+    from tracdem.scene.model import Inlet
+
+    runs = []
+    for graph in (True, False):
+        sc = _scene()
+        sc.add_inlet(Inlet(lo=(0.005, 0.15, 0.005), hi=(0.055, 0.19, 0.055), rate=2000.0, total=40, radius=0.005,
+                           material="glass", velocity=(0.0, -0.5, 0.0), seed=2))
+        sim = Simulation(sc, dt=2e-5, device=device)
+        sim.use_step_graph = graph
+        sim.step(3000)
+        assert sum(sim.inserted) == 40 and sim.nbr.builds > 5
+        runs.append({k: sim.by_id(k) for k in ("pos", "vel", "omega", "quat")})
+    for k in runs[0]:
+        np.testing.assert_array_equal(runs[0][k], runs[1][k], err_msg=k)
