@@ -358,11 +358,11 @@ class Simulation:
             out += [("shape", self.np_shape, wp.int32), ("ref_area", self._np_ref_area, Real)]
         return out
 
-    def _reorder(self) -> wp.array:
+    def _reorder(self) -> wp.array | None:
         """Store the active particles in order of their cell (memory locality for the contact kernel: up to 3x
         at 64k spheres inserted in random order), keeping the set of active slots (inlets fill their own
-        reserved slots). Every per-slot array is permuted in place; returns ``src`` (new slot -> old slot) for the
-        neighbour list's history carry-over. Between steps only, at a list rebuild."""
+        reserved slots). Every per-slot array is permuted; returns ``src`` (new slot -> old slot) for the neighbour
+        list's history carry-over, or None when the order is already right. Between steps only, at a rebuild."""
         order = self.nbr.cell_order(self.pos, self.active)
         slots = np.flatnonzero(self.active.numpy() != 0)
         src = np.arange(self.capacity, dtype=np.int32)
@@ -405,8 +405,12 @@ class Simulation:
             self.pair_kind = wp.zeros(self.nbr.pair_capacity, dtype=wp.int8, device=self.device)
         self._needs_rebuild = False
 
+    def _insertion_step(self) -> bool:
+        """Inlets are looked at on this step (every millisecond of simulated time)."""
+        return bool(self.scene.inlets) and self.step_count % self._insert_every == 0
+
     def _insert_due(self) -> None:
-        if not self.scene.inlets or self.step_count % self._insert_every != 0:
+        if not self._insertion_step():
             return
         t = self.time
         for k, inlet in enumerate(self.scene.inlets):
@@ -498,8 +502,7 @@ class Simulation:
     def _advance(self) -> None:
         """One whole step without records: by the step graph when nothing has to happen on the host first (no
         insertion due, no list rebuild), else launch by launch."""
-        if (not self.use_step_graph or self._forces_done or self._needs_rebuild
-                or (self.scene.inlets and self.step_count % self._insert_every == 0)):
+        if not self.use_step_graph or self._forces_done or self._needs_rebuild or self._insertion_step():
             self._compute_forces(False)
             self._integrate()
             return

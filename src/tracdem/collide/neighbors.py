@@ -211,6 +211,16 @@ class NeighborList:
     def cell_order(self, pos: wp.array, active: wp.array) -> np.ndarray:
         """The active particles ordered by cell of the grid (x fastest, then y, then z; by slot within a cell), on
         the host: the order in which ``Simulation`` stores them for memory locality."""
+        self._bin(pos, active)
+        n_act = int(np.count_nonzero(self.particle_cell.numpy() >= 0))
+        order = self.cell_particles.numpy()[:n_act].copy()
+        if not self.device.is_cpu:  # atomics fill a cell in any order on a GPU: by slot within each cell
+            cells = self.particle_cell.numpy()[order]
+            order = order[np.lexsort((order, cells))]
+        return order
+
+    def _bin(self, pos: wp.array, active: wp.array) -> None:
+        """Steps 1-2 of the build: each active particle's cell, and the counting sort by cell."""
         self.cell_count.zero_()
         self.cell_fill.zero_()
         wp.launch(assign_cells, dim=self.n, inputs=[pos, active, self.lo, 1.0 / self.h, self.dims],
@@ -218,12 +228,6 @@ class NeighborList:
         wp.utils.array_scan(self.cell_count, self.cell_start, inclusive=False)
         wp.launch(scatter_cells, dim=self.n, inputs=[self.particle_cell, self.cell_start, self.cell_fill],
                   outputs=[self.cell_particles], device=self.device)
-        n_act = int(np.count_nonzero(self.particle_cell.numpy() >= 0))
-        order = self.cell_particles.numpy()[:n_act].copy()
-        if not self.device.is_cpu:  # atomics fill a cell in any order on a GPU: by slot within each cell
-            cells = self.particle_cell.numpy()[order]
-            order = order[np.lexsort((order, cells))]
-        return order
 
     @property
     def pair_capacity(self) -> int:
@@ -241,14 +245,8 @@ class NeighborList:
         self.j, self.old_j = self.old_j, self.j
         self.hist, self.old_hist = self.old_hist, self.hist
         self.rhist, self.old_rhist = self.old_rhist, self.rhist
-        self.cell_count.zero_()
-        self.cell_fill.zero_()
+        self._bin(pos, active)
         inv_h = 1.0 / self.h
-        wp.launch(assign_cells, dim=self.n, inputs=[pos, active, self.lo, inv_h, self.dims],
-                  outputs=[self.particle_cell, self.cell_count], device=d)
-        wp.utils.array_scan(self.cell_count, self.cell_start, inclusive=False)
-        wp.launch(scatter_cells, dim=self.n, inputs=[self.particle_cell, self.cell_start, self.cell_fill],
-                  outputs=[self.cell_particles], device=d)
         common = [pos, radius, self.particle_cell, self.cell_start, self.cell_count, self.cell_particles,
                   self.lo, inv_h, self.dims, self.skin]
         olds = [self.old_start, self.old_count, self.old_j, self.old_hist, self.old_rhist, src]
