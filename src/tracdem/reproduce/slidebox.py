@@ -112,6 +112,20 @@ def check_cubes(m: dict, quick: bool) -> list:
     ]
 
 
+def _dt_text(dt: float, quick: bool) -> str:
+    """Where the large case's step comes from: T_c / n of the stiffest contact (auto is T_c / 100)."""
+    from tracdem.integrate.timestep import AUTO_STEPS_PER_CONTACT, time_step_limits
+    from tracdem.reproduce.runner import load_variant, scenario_path
+
+    sc = load_variant(scenario_path("large-network"), _large_quick if quick else None)
+    auto = time_step_limits(sc.scene)[0]
+    n = AUTO_STEPS_PER_CONTACT * auto / dt
+    if abs(n - AUTO_STEPS_PER_CONTACT) < 1e-6 * AUTO_STEPS_PER_CONTACT:
+        return "auto, T_c/100"
+    return (f"T_c/{n:.0f} of the stiffest contact, set in the scenario; auto would be T_c/100 = {auto:.3g} s, "
+            "see benchmarks/large_dt.py for the same result at both")
+
+
 def measure_large(out_dir: Path, quick: bool) -> tuple[dict, list[Path], list[str]]:
     from tracdem.analysis.commands import select_frames
     from tracdem.io.results import open_results
@@ -147,8 +161,8 @@ def measure_large(out_dir: Path, quick: bool) -> tuple[dict, list[Path], list[st
         "Insertion: four inlets over the same box, one per second (680, 470, 730, 120 cubes at steady rates), "
         "since the paper gives only the counts; inertia_factor = 1.8 (the bounding sphere's moments, "
         "BlazeDEM-GPU's convention) for the paper's unquantified \"modified inertia tensor\".",
-        f"dt = {info['dt']:.3g} s (auto). Wall mu = 0.1 < tan 20 deg: the cubes slide down the floor into the "
-        "bottom-right corner.",
+        f"dt = {info['dt']:.3g} s ({_dt_text(info['dt'], quick)}). Wall mu = 0.1 < tan 20 deg: the cubes slide "
+        "down the floor into the bottom-right corner.",
     ]
     return m, figures, notes
 
