@@ -1,6 +1,6 @@
 """The paper's large case (2,000 cubes in the slide box) against the time step: same result, less wall time?
 
-    python benchmarks/large_dt.py [--steps-per-contact 100,50,40] [--seeds 0,1,2] [--full]
+    python benchmarks/large_dt.py [--steps-per-contact 100,50,40,32] [--seeds 0,1,2,3,4] [--full] [--end T]
                                   [--out benchmarks/results/large-dt.json] [--work benchmarks/work/large-dt]
 
 The spec (paper-scenarios.md, section 1) lets the project "use a larger stable step where it shows the same
@@ -11,7 +11,9 @@ dt = T_c / n for each n of ``--steps-per-contact`` and each seed of ``--seeds`` 
 positions and orientations, so seeds measure how much the result moves from one pouring to the next: the
 flow is chaotic, and contact-by-contact agreement cannot be asked of any two runs). By default the reduced
 (``--quick``) variant of ``tracdem reproduce large-network`` (300 cubes, schedule x 0.25, 1.25 s); ``--full``
-runs the scenario as it is (about 30-65 min per run on one core).
+runs the scenario as it is (about 30-65 min per run on one core). ``--end T`` runs on to T s (the quick
+variant ends 0.25 s after its last insertion, still settling; ``--end 2.0`` gives it the full case's second of
+rest after the last insertion).
 
 For each run, at the last frame: the claim measures of ``tracdem.reproduce.slidebox.check_large`` (Jaccard and
 Spearman of force against traction, distances of the top-10 % force and traction contacts from the bottom-right
@@ -80,7 +82,7 @@ def bulk_measures(frame, gravity: float) -> dict:
     }
 
 
-def one_run(spc: float, seed: int, full: bool, work: Path) -> dict:
+def one_run(spc: float, seed: int, full: bool, work: Path, end: float | None = None) -> dict:
     from tracdem.integrate.timestep import time_step_limits
     from tracdem.io.results import open_results
     from tracdem.reproduce import slidebox
@@ -97,8 +99,10 @@ def one_run(spc: float, seed: int, full: bool, work: Path) -> dict:
             slidebox._large_quick(data)
         data["simulation"]["dt"] = dt
         data["simulation"]["seed"] = seed
+        if end is not None:
+            data["simulation"]["end_time"] = end
 
-    out = work / f"{'full' if full else 'quick'}-n{spc:g}-s{seed}"
+    out = work / f"{'full' if full else 'quick'}{'' if end is None else f'-end{end:g}'}-n{spc:g}-s{seed}"
     t0 = time.process_time()
     info = run_scenario(path, out, modify=modify, note=f"dt = T_c / {spc:g}, seed {seed} (benchmarks/large_dt.py)")
     cpu = time.process_time() - t0
@@ -110,9 +114,8 @@ def one_run(spc: float, seed: int, full: bool, work: Path) -> dict:
             m | {"counts": [int(len(res.frame(k).particles)) for k in _count_frames(res, full)]}, not full)
     d_all = m.get("corner_distance_all", math.nan)
     rec = {
-        "steps_per_contact": spc, "seed": seed, "dt": dt, "t_c": t_c, "dt_limit": limit, "full": full,
+        "steps_per_contact": spc, "seed": seed, "end_time": end, "dt": dt, "t_c": t_c, "dt_limit": limit, "full": full,
         "steps": info["steps"], "wall_time_s": info["wall_time"], "cpu_time_s": cpu,
-        "particle_steps_per_cpu_s": None,
         "claims_hold": sum(bool(c.holds) for c in checks if c.holds is not None),
         "claims_checked": sum(1 for c in checks if c.holds is not None),
         "failed": [c.name for c in checks if c.holds is False],
@@ -163,8 +166,9 @@ def summary(runs: list[dict]) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="the large slide-box case against the time step")
-    ap.add_argument("--steps-per-contact", default="100,50,40")
-    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--steps-per-contact", default="100,50,40,32")
+    ap.add_argument("--seeds", default="0,1,2,3,4")
+    ap.add_argument("--end", type=float, default=None, help="end time (s) instead of the scenario's")
     ap.add_argument("--full", action="store_true")
     ap.add_argument("--out", default=str(HERE / "results" / "large-dt.json"))
     ap.add_argument("--work", default=str(HERE / "work" / "large-dt"))
@@ -175,10 +179,14 @@ def main(argv=None) -> int:
     spcs = [float(x) for x in a.steps_per_contact.split(",")]
     seeds = [int(x) for x in a.seeds.split(",")]
     out = Path(a.out)
-    runs = []
-    if out.exists():  # resume: keep the runs already done with the same settings
-        prev = json.loads(out.read_text())
-        runs = [r for r in prev.get("runs", []) if r["full"] == a.full]
+    every: list[dict] = []  # all runs in the file (other settings are kept); ``runs``: those of these settings
+    if out.exists():  # resume: the runs already done with the same settings are not run again
+        every = json.loads(out.read_text()).get("runs", [])
+
+    def same(r: dict) -> bool:
+        return r["full"] == a.full and r.get("end_time") == a.end
+
+    runs = [r for r in every if same(r)]
     done = {(r["steps_per_contact"], r["seed"]) for r in runs}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip()
@@ -187,9 +195,9 @@ def main(argv=None) -> int:
             if (spc, seed) in done:
                 continue
             print(f"run: dt = T_c/{spc:g}, seed {seed}, {'full' if a.full else 'quick'}", flush=True)
-            r = one_run(spc, seed, a.full, Path(a.work))
-            r["particle_steps_per_cpu_s"] = None
+            r = one_run(spc, seed, a.full, Path(a.work), a.end)
             runs.append(r)
+            every.append(r)
             print(f"  {r['wall_time_s']:.0f} s wall, {r['claims_hold']}/{r['claims_checked']} claims, "
                   f"jaccard {r['jaccard']:.3f}, spearman {r['spearman']:.3f}, wall force / weight "
                   f"{r['wall_force_over_weight']:.4f}", flush=True)
@@ -198,7 +206,7 @@ def main(argv=None) -> int:
                 "machine": {"cpu": platform.processor() or platform.machine(), "node": platform.node(),
                             "warp": wp.__version__, "commit": commit, "load": os.getloadavg(),
                             "date": time.strftime("%Y-%m-%d %H:%M:%S")},
-                "runs": runs}, indent=1, default=float))
+                "runs": every}, indent=1, default=float))
     print("\n".join(summary(runs)))
     return 0
 

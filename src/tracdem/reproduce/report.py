@@ -130,7 +130,7 @@ Every result of the paper (`shared/paper/traction-chain-networks.tex`; the scena
 The command exits with status 1 when a claim fails. `--quick` runs a reduced version of each case (fewer
 particles, shorter time) that finishes in minutes on one CPU core and checks what it can; the reductions are
 given per case. The quick section below is committed; the full section is written when someone runs
-`tracdem reproduce all` (the large network takes about an hour on one CPU core).
+`tracdem reproduce all` (the large network takes about half an hour on one CPU core).
 
 A claim's "paper says" is the paper's number or statement; "we measured" is this code's value (with its deviation
 from the paper's number), and "holds" is the verdict with the tolerance stated. A "-" in "holds" marks a value
