@@ -61,7 +61,7 @@ CASES: dict[str, Case] = {c.name: c for c in (
          ("cubes-slide-box.toml",), _lazy("slidebox", "measure_cubes"), _lazy("slidebox", "check_cubes"),
          "about half an hour", "about 1 minute"),
     Case("large-network", "Large force and traction networks: 2000 cubes, 5 s", "4.2.3", ("large-network.toml",),
-         _lazy("slidebox", "measure_large"), _lazy("slidebox", "check_large"), "about half an hour", "a few minutes"),
+         _lazy("slidebox", "measure_large"), _lazy("slidebox", "check_large"), "about half an hour", "about a minute"),
 )}
 
 
