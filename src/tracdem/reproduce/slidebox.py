@@ -159,6 +159,10 @@ def measure_large(out_dir: Path, quick: bool) -> tuple[dict, list[Path], list[st
          f"0.25, 0.5, 0.75 s), run for {times[-1]:g} s; the paper's 1-5 s are "
          f"{', '.join(f'{t:g}' for t in times)} s."
          if quick else "Scenario large-network.toml as it is: 2000 cubes, 5 s."),
+        *(["The reduced bed is too shallow for the two traction-by-kind claims (face-to-face contacts lower the "
+           "traction; high tractions over edges): over five pourings they fail in some at every time step, T_c/100 "
+           "included, and in most once the bed has settled (benchmarks/large_dt.py); the full case holds them."]
+          if quick else []),
         "Insertion: four inlets over the same box, one per second (680, 470, 730, 120 cubes at steady rates), "
         "since the paper gives only the counts; inertia_factor = 1.8 (the bounding sphere's moments, "
         "BlazeDEM-GPU's convention) for the paper's unquantified \"modified inertia tensor\".",
