@@ -17,7 +17,7 @@ title = "sweep test: 27 spheres settling in a box"
 [simulation]
 end_time = {end}
 output_interval = 0.02
-dt = 1e-4
+dt = {dt}
 vtk = false
 
 [[materials]]
@@ -69,8 +69,8 @@ def grid_name(mu: float, e: float) -> str:
     return f"friction_kinetic={f(mu)}_restitution={f(e)}"
 
 
-def base_text(mu: float = 0.5, e: float = 0.5, end: float = END) -> str:
-    return BASE.format(mu=repr(float(mu)), e=repr(float(e)), end=repr(float(end)))
+def base_text(mu: float = 0.5, e: float = 0.5, end: float = END, dt: float = 1e-4) -> str:
+    return BASE.format(mu=repr(float(mu)), e=repr(float(e)), end=repr(float(end)), dt=repr(float(dt)))
 
 
 def write_grid_sweep(folder: Path, end: float = END) -> Path:

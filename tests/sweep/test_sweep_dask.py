@@ -103,7 +103,9 @@ contact.particle_particle.restitution = 0.9
     assert status(out / "bad")["previous_error"].startswith("contact.particle_particle.restitution")
 
 
-LONG = base_text(mu=0.5, e=0.5, end=0.8)  # 8000 steps: long enough to be killed in the middle
+# 40,000 steps, about 3 s of wall time: long enough to be killed in the middle (status.json's progress is
+# written every 0.5 s of wall time, and 8000 steps of 1e-4 s once finished before the kill came)
+LONG = base_text(mu=0.5, e=0.5, end=0.8, dt=2e-5)
 
 
 @pytest.fixture(scope="module")
