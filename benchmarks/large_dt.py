@@ -111,7 +111,7 @@ def one_run(spc: float, seed: int, full: bool, work: Path, end: float | None = N
         m = network_measures(fr, corner=slidebox.CORNER)
         b = bulk_measures(fr, 9.81)
         checks = slidebox.check_large(
-            m | {"counts": [int(len(res.frame(k).particles)) for k in _count_frames(res, full)]}, not full)
+            m | {"counts": [len(res.frame(k).particles) for k in _count_frames(res, full)]}, not full)
     d_all = m.get("corner_distance_all", math.nan)
     rec = {
         "steps_per_contact": spc, "seed": seed, "end_time": end, "dt": dt, "t_c": t_c, "dt_limit": limit, "full": full,
@@ -189,7 +189,7 @@ def main(argv=None) -> int:
     runs = [r for r in every if same(r)]
     done = {(r["steps_per_contact"], r["seed"]) for r in runs}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip()
+                            text=True, check=False).stdout.strip()
     for seed in seeds:
         for spc in spcs:
             if (spc, seed) in done:

@@ -166,8 +166,8 @@ def measure_large(out_dir: Path, quick: bool) -> tuple[dict, list[Path], list[st
         "Insertion: four inlets over the same box, one per second (680, 470, 730, 120 cubes at steady rates), "
         "since the paper gives only the counts; inertia_factor = 1.8 (the bounding sphere's moments, "
         "BlazeDEM-GPU's convention) for the paper's unquantified \"modified inertia tensor\".",
-        f"dt = {info['dt']:.3g} s ({_dt_text(info['dt'], quick)}). Wall mu = 0.1 < tan 20 deg: the cubes slide "
-        "down the floor into the bottom-right corner.",
+        (f"dt = {info['dt']:.3g} s ({_dt_text(info['dt'], quick)}). Wall mu = 0.1 < tan 20 deg: the cubes "
+         "slide down the floor into the bottom-right corner."),
     ]
     return m, figures, notes
 
