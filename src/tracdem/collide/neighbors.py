@@ -120,41 +120,44 @@ def build_pairs(
     if fill == 1:
         base = pair_start[i]
     oi = src[i]
+    # the three cells x-1, x, x+1 of a row are consecutive in the cell-sorted array: one range of particles per
+    # (dz, dy), in the same order as cell by cell (9 ranges instead of 27 cells: in a sparse flow most cells are
+    # empty and their bookkeeping was most of the build)
+    x0 = wp.max(c[0] - 1, 0)
+    x1 = wp.min(c[0] + 1, dims[0] - 1)
     for dz in range(-1, 2):
         z = c[2] + dz
         if z >= 0 and z < dims[2]:
             for dy in range(-1, 2):
                 y = c[1] + dy
                 if y >= 0 and y < dims[1]:
-                    for dx in range(-1, 2):
-                        x = c[0] + dx
-                        if x >= 0 and x < dims[0]:
-                            flat = (z * dims[1] + y) * dims[0] + x
-                            s = cell_start[flat]
-                            for k in range(s, s + cell_count[flat]):
-                                j = cell_particles[k]
-                                if j > i:
-                                    reach = ri + radius[j] + skin
-                                    if wp.length_sq(pos[j] - xi) < reach * reach:
-                                        if fill == 1:
-                                            slot = base + n
-                                            pair_j[slot] = j
-                                            h = Vec3(Real(0.0), Real(0.0), Real(0.0))
-                                            hr = h
-                                            oj = src[j]
-                                            row = wp.min(oi, oj)
-                                            other = wp.max(oi, oj)
-                                            o0 = old_start[row]
-                                            for m in range(o0, o0 + old_count[row]):
-                                                if old_j[m] == other:
-                                                    h = old_hist[m]
-                                                    hr = old_rhist[m]
-                                            if oj < oi:
-                                                h = -h
-                                                hr = -hr
-                                            pair_hist[slot] = h
-                                            pair_rhist[slot] = hr
-                                        n += 1
+                    row0 = (z * dims[1] + y) * dims[0]
+                    s = cell_start[row0 + x0]
+                    e = cell_start[row0 + x1] + cell_count[row0 + x1]
+                    for k in range(s, e):
+                        j = cell_particles[k]
+                        if j > i:
+                            reach = ri + radius[j] + skin
+                            if wp.length_sq(pos[j] - xi) < reach * reach:
+                                if fill == 1:
+                                    slot = base + n
+                                    pair_j[slot] = j
+                                    h = Vec3(Real(0.0), Real(0.0), Real(0.0))
+                                    hr = h
+                                    oj = src[j]
+                                    row = wp.min(oi, oj)
+                                    other = wp.max(oi, oj)
+                                    o0 = old_start[row]
+                                    for m in range(o0, o0 + old_count[row]):
+                                        if old_j[m] == other:
+                                            h = old_hist[m]
+                                            hr = old_rhist[m]
+                                    if oj < oi:
+                                        h = -h
+                                        hr = -hr
+                                    pair_hist[slot] = h
+                                    pair_rhist[slot] = hr
+                                n += 1
     if fill == 0:
         pair_count[i] = n
 
