@@ -50,6 +50,29 @@ STATIC_UNITS = {"radius": "m", "mass": "kg", "material": "-", "wall_point": "m",
                 "shape_vertex_start": "-", "shape_volume": "m^3"}
 
 
+_KEEP_COMMANDS = 2  # recorded commands (and step graphs) kept per key: the list's two alternating array sets
+
+
+def _signature(v: Any) -> Any:
+    """What a recorded launch depends on: arrays by identity (with their pointer and shape), structs by their
+    fields, lists by their items, other values by value. Equal signatures mean the same launch."""
+    t = type(v)
+    if t is int or t is float or t is bool:
+        return v
+    if isinstance(v, wp.array):
+        return (id(v), v.ptr, v.shape)
+    if t is list or t is tuple:
+        return tuple([_signature(x) for x in v])
+    cls = getattr(v, "_cls", None)
+    if cls is not None and hasattr(cls, "vars"):  # a wp.struct instance
+        return (id(cls), tuple([_signature(getattr(v, name)) for name in cls.vars]))
+    try:
+        hash(v)
+    except TypeError:
+        return (t.__name__, repr(v))
+    return (t.__name__, v)
+
+
 @dataclass
 class Progress:
     """What a progress callback receives."""
@@ -242,7 +265,9 @@ class Simulation:
         self.use_step_graph = True  # plain steps replay one captured graph (``_step_graph``); False: two launches
         self._needs_rebuild = True
         self._forces_done = False
-        self._cmds: dict = {}
+        self._cmds: dict = {}  # the current recorded commands by key (cleared when arrays may have been replaced)
+        self._cmd_cache: dict = {}  # key -> [(signature, command, arguments)], newest first (``_command``)
+        self._graphs: list = []  # [(forces command, integrate command, graph)], newest first (``_step_graph``)
         self._flags_view = self.flags.numpy() if self.device.is_cpu else None  # zero-copy view on the CPU
         self._last_frame_time: float | None = None
         self.n_contacts = 0
@@ -471,15 +496,28 @@ class Simulation:
 
     def _command(self, key, make):
         """The recorded command of ``key`` (4-11 us a launch instead of 24-79 us of argument packing on the CPU).
-        ``make()`` returns ``(kernel, inputs, outputs)`` and is called only to record the command; commands (and
-        the step graph) are re-recorded whenever an array they hold is replaced (rebuild, insertion, checkpoint
-        load: ``self._cmds.clear()``)."""
+        ``make()`` returns ``(kernel, inputs, outputs)``. After ``self._cmds.clear()`` (a rebuild, an insertion, a
+        checkpoint load: arrays may have been replaced) the arguments are made again and compared by
+        ``_signature``; a command recorded on the same arrays is reused, else one is recorded. A flowing bed
+        rebuilds its list every 10-25 steps, and re-recording with a new step graph each time cost 12 % of the
+        demo slide box."""
         cmd = self._cmds.get(key)
         if cmd is None:
             kernel, inputs, outputs = make()
-            cmd = wp.launch(kernel, dim=self.capacity, inputs=inputs, outputs=outputs, device=self.device,
-                            record_cmd=True)
-            self._cmds[key] = cmd
+            # a rebuild swaps the list between two array sets: a command recorded on the same arrays before is
+            # taken again (recording packs every argument; kept with the arrays, so their memory stays theirs)
+            sig = (id(kernel), self.capacity, _signature(inputs), _signature(outputs))
+            kept = self._cmd_cache.setdefault(key, [])
+            hit = next((e for e in kept if e[0] == sig), None)
+            if hit is None:
+                cmd = wp.launch(kernel, dim=self.capacity, inputs=inputs, outputs=outputs, device=self.device,
+                                record_cmd=True)
+                hit = (sig, cmd, (kernel, inputs, outputs))
+            else:
+                kept.remove(hit)
+            kept.insert(0, hit)
+            del kept[_KEEP_COMMANDS:]
+            cmd = self._cmds[key] = hit[1]
         return cmd
 
     def _launch(self, key, make) -> None:
@@ -493,10 +531,17 @@ class Simulation:
         if g is None:
             forces = self._command(("forces", False), lambda: self._force_launch(False))
             integrate = self._command("integrate", self._integrate_launch)
-            with wp.ScopedCapture(device=self.device) as cap:
-                forces.launch()
-                integrate.launch()
-            g = self._cmds["step_graph"] = cap.graph
+            hit = next((e for e in self._graphs if e[0] is forces and e[1] is integrate), None)
+            if hit is None:  # capturing costs about 1 ms on the CPU: graphs of the same commands are kept
+                with wp.ScopedCapture(device=self.device) as cap:
+                    forces.launch()
+                    integrate.launch()
+                hit = (forces, integrate, cap.graph)
+            else:
+                self._graphs.remove(hit)
+            self._graphs.insert(0, hit)
+            del self._graphs[_KEEP_COMMANDS:]
+            g = self._cmds["step_graph"] = hit[2]
         return g
 
     def _advance(self) -> None:

@@ -67,3 +67,36 @@ def test_step_graph_equals_launches(device):
         runs.append({k: sim.by_id(k) for k in ("pos", "vel", "omega", "quat")})
     for k in runs[0]:
         np.testing.assert_array_equal(runs[0][k], runs[1][k], err_msg=k)
+
+
+def test_recorded_commands_are_reused_only_on_the_same_arrays(device):
+    """A rebuild swaps the list between two array sets: the commands recorded on a set (and the step graph of
+    them) are taken again when it comes back, so a flowing bed does not record and capture anew at every rebuild.
+    A command is never reused once an array it holds was replaced: the run then goes on in the new array."""
+    sim = Simulation(_scene(), dt=2e-5, device=device)
+    seen = set()
+    graphs = set()
+    builds = sim.nbr.builds
+    for _ in range(3000):
+        sim.step()
+        if sim.nbr.builds != builds:
+            builds = sim.nbr.builds
+            sim.step()  # a plain step after the rebuild: records (or reuses) the commands and the graph
+            seen.add(id(sim._cmds[("forces", False)]))
+            graphs.add(id(sim._cmds["step_graph"]))
+    assert sim.nbr.builds > 10  # the lattice collapses: many rebuilds
+    assert len(seen) <= 2 and len(graphs) <= 2  # one per array set of the list (one per rebuild without reuse)
+
+    # a replaced array (same values, new memory): the next steps must run on it, with commands recorded anew
+    ref = Simulation(_scene(), dt=2e-5, device=device)
+    ref.step(sim.step_count)
+    old_cmd = sim._cmds[("forces", False)]
+    import warp as wp
+
+    sim.vel_pred = wp.clone(sim.vel_pred)
+    sim._cmds.clear()
+    sim.step(200)
+    ref.step(200)
+    assert sim._cmds[("forces", False)] is not old_cmd
+    for k in ("pos", "vel", "omega", "vel_pred"):  # vel_pred: a stale command would have gone on in the old one
+        np.testing.assert_array_equal(getattr(sim, k).numpy(), getattr(ref, k).numpy(), err_msg=k)
