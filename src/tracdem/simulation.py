@@ -455,25 +455,30 @@ class Simulation:
         pos = self.pos.numpy()[:n_act]
         act = self.active.numpy()[:n_act].astype(bool)
         near = act & np.all((pos > lo - 2 * self.r_max) & (pos < hi + 2 * self.r_max), axis=1)
-        placed_p = [p for p in pos[near]]
-        placed_r = [r for r in self.np_radius[self._slot_id_np[:n_act]][near]]
+        n_near = int(np.count_nonzero(near))
+        placed_p = np.empty((n_near + len(radii), 3))  # the particles in the way, then the ones placed here
+        placed_r = np.empty(n_near + len(radii))
+        placed_p[:n_near] = pos[near]
+        placed_r[:n_near] = self.np_radius[self._slot_id_np[:n_act]][near]
+        n_placed = n_near
         rng = self._inlet_rng[k]
         new_pos = []
         for r in radii:
             ok = False
             for _ in range(200):
                 c = rng.uniform(lo + r, hi - r)
-                if placed_p:
-                    dd = np.linalg.norm(np.asarray(placed_p) - c, axis=1)
-                    if np.any(dd < np.asarray(placed_r) + r):
+                if n_placed:
+                    dd = np.linalg.norm(placed_p[:n_placed] - c, axis=1)
+                    if np.any(dd < placed_r[:n_placed] + r):
                         continue
                 ok = True
                 break
             if not ok:
                 break  # the inlet is full: the rest stay due and are tried at the next insertion
             new_pos.append(c)
-            placed_p.append(c)
-            placed_r.append(r)
+            placed_p[n_placed] = c
+            placed_r[n_placed] = r
+            n_placed += 1
         m = len(new_pos)
         if m == 0:
             return
