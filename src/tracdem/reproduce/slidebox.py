@@ -12,7 +12,7 @@ highest particle top within 2 cm in x). Face-to-face contacts (kind face-face) a
 vertex contacts): their mean traction, and the share of edge and vertex contacts among the top-10 % tractions.
 
 Cost (one CPU core, about 2e5 particle-steps/s): the cube filling (dt = 8.5e-6 s, auto) takes about 10 min, the
-large network (dt = 2.65e-5 s = T_c/40, set in its scenario) about 25 min (24.8 min measured, docs/reproduction.md;
+large network (dt = 2.65e-5 s = T_c/40, set in its scenario) about 25 min (24.4 min measured, docs/reproduction.md;
 65.7 min at the auto T_c/100). Quick versions (minutes):
 
 * cubes-slide-box: 250 cubes at the same rate (575 /s), run for 0.8 s;
