@@ -83,7 +83,7 @@ def bulk_measures(frame, gravity: float) -> dict:
 
 
 def one_run(spc: float, seed: int, full: bool, work: Path, end: float | None = None) -> dict:
-    from tracdem.integrate.timestep import time_step_limits
+    from tracdem.integrate.timestep import AUTO_STEPS_PER_CONTACT, time_step_limits
     from tracdem.io.results import open_results
     from tracdem.reproduce import slidebox
     from tracdem.reproduce.runner import load_variant, network_measures, run_scenario, scenario_path
@@ -91,7 +91,7 @@ def one_run(spc: float, seed: int, full: bool, work: Path, end: float | None = N
     path = scenario_path("large-network")
     base = load_variant(path, None if full else slidebox._large_quick)
     auto, limit, _ = time_step_limits(base.scene)
-    t_c = 100.0 * auto
+    t_c = AUTO_STEPS_PER_CONTACT * auto
     dt = t_c / spc
 
     def modify(data: dict) -> None:

@@ -73,6 +73,19 @@ def _signature(v: Any) -> Any:
     return (t.__name__, v)
 
 
+def _take_recent(entries: list, match: Callable[[Any], bool], make: Callable[[], Any]) -> Any:
+    """The entry of ``entries`` (newest first) that ``match`` accepts, else a new one from ``make()``; it becomes
+    the newest, and only the ``_KEEP_COMMANDS`` newest are kept."""
+    hit = next((e for e in entries if match(e)), None)
+    if hit is None:
+        hit = make()
+    else:
+        entries.remove(hit)
+    entries.insert(0, hit)
+    del entries[_KEEP_COMMANDS:]
+    return hit
+
+
 @dataclass
 class Progress:
     """What a progress callback receives."""
@@ -512,16 +525,9 @@ class Simulation:
             # a rebuild swaps the list between two array sets: a command recorded on the same arrays before is
             # taken again (recording packs every argument; kept with the arrays, so their memory stays theirs)
             sig = (id(kernel), self.capacity, _signature(inputs), _signature(outputs))
-            kept = self._cmd_cache.setdefault(key, [])
-            hit = next((e for e in kept if e[0] == sig), None)
-            if hit is None:
-                cmd = wp.launch(kernel, dim=self.capacity, inputs=inputs, outputs=outputs, device=self.device,
-                                record_cmd=True)
-                hit = (sig, cmd, (kernel, inputs, outputs))
-            else:
-                kept.remove(hit)
-            kept.insert(0, hit)
-            del kept[_KEEP_COMMANDS:]
+            hit = _take_recent(self._cmd_cache.setdefault(key, []), lambda e: e[0] == sig, lambda: (
+                sig, wp.launch(kernel, dim=self.capacity, inputs=inputs, outputs=outputs, device=self.device,
+                               record_cmd=True), (kernel, inputs, outputs)))
             cmd = self._cmds[key] = hit[1]
         return cmd
 
@@ -536,16 +542,13 @@ class Simulation:
         if g is None:
             forces = self._command(("forces", False), lambda: self._force_launch(False))
             integrate = self._command("integrate", self._integrate_launch)
-            hit = next((e for e in self._graphs if e[0] is forces and e[1] is integrate), None)
-            if hit is None:  # capturing costs about 1 ms on the CPU: graphs of the same commands are kept
+            def capture():  # about 1 ms on the CPU: graphs of the same commands are kept
                 with wp.ScopedCapture(device=self.device) as cap:
                     forces.launch()
                     integrate.launch()
-                hit = (forces, integrate, cap.graph)
-            else:
-                self._graphs.remove(hit)
-            self._graphs.insert(0, hit)
-            del self._graphs[_KEEP_COMMANDS:]
+                return forces, integrate, cap.graph
+
+            hit = _take_recent(self._graphs, lambda e: e[0] is forces and e[1] is integrate, capture)
             g = self._cmds["step_graph"] = hit[2]
         return g
 
