@@ -31,6 +31,8 @@ def modules(include_polyhedra: bool) -> dict[str, object]:
     out: dict[str, object] = {}
     for key, kernel in sorted(spheres.SPHERE_CONTACTS.items()):
         out[f"sphere_contacts{key}"] = kernel.module
+    for key, kernel in sorted(spheres.SPHERE_WALL_CONTACTS.items()):
+        out[f"sphere_wall_contacts{key}"] = kernel.module
     if include_polyhedra:
         for key, kernel in sorted(polyhedra.POLYHEDRON_CONTACTS.items()):
             out[f"polyhedron_contacts(small={key})"] = kernel.module

@@ -3,7 +3,8 @@
 A step, read top to bottom, with nothing going back:
 
     (between steps) inlets insert particles; the neighbour list is rebuilt when the integrator flagged it
-    sphere_contacts(model, state, contacts, dt)   # geometry -> law -> history update -> force/torque sums
+    sphere_contacts(model, state, contacts, dt)   # pairs: geometry -> law -> history update -> force/torque sums
+    sphere_wall_contacts(model, state, contacts, dt)   # the same for sphere-wall contacts (polyhedra: in the first)
     integrate_bodies(model, state, dt)            # leapfrog; zeroes the sums; raises rebuild / blow-up flags
 
 Three kinds of data stay apart: the model (radius, mass, inertia, material, contact parameter tables, walls) is
@@ -33,7 +34,7 @@ import warp as wp
 
 from tracdem.collide.neighbors import NeighborList
 from tracdem.collide.polyhedra import POLYHEDRON_CONTACTS
-from tracdem.collide.spheres import SPHERE_CONTACTS, ContactRecords, Walls, near_walls
+from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS, ContactRecords, Walls, near_walls
 from tracdem.core.errors import ScenarioError, SimulationBlowUp, TimeStepError
 from tracdem.core.frame import ContactTable, Frame, ParticleFrame
 from tracdem.core.types import Quat, Real, Vec3
@@ -274,13 +275,17 @@ class Simulation:
         pp_set = scene.particle_particle
         self._linear_pairs = bool(len(scene.materials) == 1 and not self._rolling and pp_set is not None
                                   and pp_set.model == "linear")
+        # and of the sphere-wall kernel: linear wall contacts (the particle-wall set, else the particle-particle
+        # one, as in ``params_tables``), no rolling resistance
+        pw_set = scene.particle_wall if scene.particle_wall is not None else pp_set
+        self._linear_walls = bool(not self._rolling and pw_set is not None and pw_set.model == "linear")
         self.step_count = 0
         self.use_step_graph = True  # plain steps replay one captured graph (``_step_graph``); False: two launches
         self._needs_rebuild = True
         self._forces_done = False
         self._cmds: dict = {}  # the current recorded commands by key (cleared when arrays may have been replaced)
         self._cmd_cache: dict = {}  # key -> [(signature, command, arguments)], newest first (``_command``)
-        self._graphs: list = []  # [(forces command, integrate command, graph)], newest first (``_step_graph``)
+        self._graphs: list = []  # [([the step's commands], graph)], newest first (``_step_graph``)
         self._flags_view = self.flags.numpy() if self.device.is_cpu else None  # zero-copy view on the CPU
         self._last_frame_time: float | None = None
         self.n_contacts = 0
@@ -540,16 +545,18 @@ class Simulation:
         at 1,000 spheres). The same kernels on the same arrays, so the same results to the bit."""
         g = self._cmds.get("step_graph")
         if g is None:
-            forces = self._command(("forces", False), lambda: self._force_launch(False))
-            integrate = self._command("integrate", self._integrate_launch)
+            cmds = [self._command(key, make) for key, make in self._force_launches(False)]
+            cmds.append(self._command("integrate", self._integrate_launch))
+
             def capture():  # about 1 ms on the CPU: graphs of the same commands are kept
                 with wp.ScopedCapture(device=self.device) as cap:
-                    forces.launch()
-                    integrate.launch()
-                return forces, integrate, cap.graph
+                    for cmd in cmds:
+                        cmd.launch()
+                return cmds, cap.graph
 
-            hit = _take_recent(self._graphs, lambda e: e[0] is forces and e[1] is integrate, capture)
-            g = self._cmds["step_graph"] = hit[2]
+            hit = _take_recent(self._graphs, lambda e: len(e[0]) == len(cmds) and all(
+                a is b for a, b in zip(e[0], cmds)), capture)
+            g = self._cmds["step_graph"] = hit[1]
         return g
 
     def _advance(self) -> None:
@@ -574,10 +581,24 @@ class Simulation:
                 self.force, self.torque]
         return SPHERE_CONTACTS[(bool(record), bool(self._rolling), self._linear_pairs)], [
             self.radius, self.mass, self.inertia, self.material, len(self.scene.materials), self.pp_params,
-            self.pw_params, self.walls, self.active, self.pos, self.vel_pred, self.omega_pred, self.nbr.start,
-            self.nbr.count, self.nbr.j, self.nbr.hist, self.nbr.rhist, self.wall_hist, self.wall_rhist,
-            self.wall_mask, self.wall_near, self.dt, self._rolling, 1 if record else 0, self.pair_rec,
-            self.wall_rec], [self.force, self.torque]
+            self.active, self.pos, self.vel_pred, self.omega_pred, self.nbr.start, self.nbr.count, self.nbr.j,
+            self.nbr.hist, self.nbr.rhist, self.dt, self.pair_rec], [self.force, self.torque]
+
+    def _wall_launch(self, record: bool):
+        """The sphere-wall kernel (its own launch: in the pair kernel the wall loop cost 25 % of the pair kernel
+        at 1,000-8,000 settled spheres, a third of them near a wall; alone it costs 10-15 %)."""
+        return SPHERE_WALL_CONTACTS[(bool(record), self._linear_walls)], [
+            self.radius, self.mass, self.inertia, self.material, self.pw_params, self.walls, self.active, self.pos,
+            self.vel_pred, self.omega_pred, self.wall_hist, self.wall_rhist, self.wall_mask, self.wall_near,
+            self.dt, self.wall_rec], [self.force, self.torque]
+
+    def _force_launches(self, record: bool) -> list:
+        """(key, make) of the contact launches of a step, in order: the contact kernel, and for spheres with walls
+        the sphere-wall kernel (polyhedra meet the walls in their own contact kernel)."""
+        out = [(("forces", record), lambda: self._force_launch(record))]
+        if self.nw and not self.polyhedra:
+            out.append((("walls", record), lambda: self._wall_launch(record)))
+        return out
 
     def _compute_forces(self, record: bool) -> None:
         if self._forces_done:
@@ -586,7 +607,8 @@ class Simulation:
         if self._needs_rebuild:
             self._rebuild()
             self._cmds.clear()
-        self._launch(("forces", record), lambda: self._force_launch(record))
+        for key, make in self._force_launches(record):
+            self._launch(key, make)
         self._forces_done = True
         self._recorded = record
 

@@ -1,10 +1,10 @@
-"""The sphere contact kernel's compiled variants, and the captured step graph, compute the same step.
+"""The sphere contact kernels' compiled variants, and the captured step graph, compute the same step.
 
-The ``linear`` variant (one material, linear law, no rolling resistance: ``linear_contact_law`` on the one
-parameter set) and the general variant (parameter lookup per pair, ``sphere_contact_law``) evaluate the same
-pure functions in the same order, so a run of each must agree bit for bit: positions, velocities, spins and the
-tangential histories after a few hundred steps of a polydisperse, frictional, damped pile in a box, with the
-contact tables of a record step equal too.
+The ``linear`` variants (one material, linear law, no rolling resistance: ``linear_contact_law`` on the one
+parameter set; for the walls, ``linear_contact_law`` without the rolling part) and the general variants (parameter
+lookup per pair, ``sphere_contact_law``) evaluate the same pure functions in the same order, so a run of each
+must agree bit for bit: positions, velocities, spins and the tangential histories after a few hundred steps of a
+polydisperse, frictional, damped pile in a box, with the contact tables of a record step equal too.
 """
 
 from __future__ import annotations
@@ -35,8 +35,9 @@ def test_linear_variant_equals_general(device):
     runs = []
     for linear in (True, False):
         sim = Simulation(_scene(), dt=2e-5, device=device)
-        assert sim._linear_pairs  # the scene qualifies for the fast variant
+        assert sim._linear_pairs and sim._linear_walls  # the scene qualifies for the fast variants
         sim._linear_pairs = linear
+        sim._linear_walls = linear
         sim.step(5000)  # 0.1 s: the lattice collapses into a pile
         fr = sim.frame()
         runs.append((fr, {k: getattr(sim, k).numpy().copy() for k in ("pos", "vel", "omega")},

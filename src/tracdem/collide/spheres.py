@@ -1,4 +1,5 @@
-"""The sphere contact kernel: pair geometry -> contact law -> accumulation, one pass over the Verlet list.
+"""The sphere contact kernels: pair geometry -> contact law -> accumulation, one pass over the Verlet list, and
+one pass over the walls.
 
 Why fused: the pair-force pass is most of a DEM step (shared/notes/warp-cpu-measurements.md: about 86 %), and
 writing the geometry to memory only to read it back in a second kernel costs a pass over every contact. The
@@ -6,14 +7,21 @@ physics still lives in pure functions (``collide.geometry`` for the geometry, ``
 kernel only gathers, calls them and scatters. Data flows one way: the model and state are read, the history of
 each contact is updated in place, forces and torques are accumulated into the state's accumulators.
 
-One thread per particle i walks its row of the half list (j > i) and then every wall; i's sums are kept in
+``sphere_contacts``: one thread per particle i walks its row of the half list (j > i); i's sums are kept in
 registers and added once, j's are added atomically. ``rolling == 0`` (no contact set has rolling resistance)
 skips the rolling-history traffic; the ``linear`` variant (one material, linear law, no rolling resistance) calls
-``linear_contact_law`` on the one parameter set without a lookup per pair. Wall histories are kept per (particle, wall) slot; a bit per
-wall in ``wall_mask[i]`` says which slots hold a history, so a particle far from every wall touches no history
-memory, and a second mask ``wall_near[i]``, made at each list build, skips the walls out of reach. Up to 32
-walls for now. When ``record == 1`` every contact of the step also writes its
-output record (point, normal, depth, volume, area, force on j), which ``Simulation.frame()`` compacts on the host.
+``linear_contact_law`` on the one parameter set without a lookup per pair.
+
+``sphere_wall_contacts``: one thread per particle, every wall. Wall histories are kept per (particle, wall) slot;
+a bit per wall in ``wall_mask[i]`` says which slots hold a history, and a second mask ``wall_near[i]``, made at
+each list build, says which walls are within reach, so a particle far from every wall returns at once. Up to 32
+walls for now. Why a kernel of its own: the wall loop inside the pair kernel made the pair kernel 30-40 % slower
+at 1,000-8,000 settled spheres, of which a third or less are near a wall (measured on throwaway copies, ns per
+particle: pairs alone 120 plus walls alone 20 at N = 1,000, 136 plus 12 at 8,000, against 182-188 and 190-203
+fused); the pair loop compiles to faster code without the wall code in the same function.
+
+When ``record == 1`` every contact of the step also writes its output record (point, normal, depth, volume, area,
+force on j), which ``Simulation.frame()`` compacts on the host.
 
 Wall codes: ``wall_type`` 0 = infinite plane (point, normal into the particles' side), 1 = convex polygon
 (vertices ``wall_verts[wall_vstart : wall_vstart + wall_vcount]``, counter-clockwise about ``wall_normal``).
@@ -146,8 +154,6 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         material: wp.array(dtype=wp.int32),
         n_materials: int,
         pp: wp.array(dtype=ContactParams),
-        pw: wp.array(dtype=ContactParams),
-        walls: Walls,
         # state
         active: wp.array(dtype=wp.int32),
         pos: wp.array(dtype=Vec3),
@@ -159,15 +165,8 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         pair_j: wp.array(dtype=wp.int32),
         pair_hist: wp.array(dtype=Vec3),
         pair_rhist: wp.array(dtype=Vec3),
-        wall_hist: wp.array(dtype=Vec3),
-        wall_rhist: wp.array(dtype=Vec3),
-        wall_mask: wp.array(dtype=wp.int32),
-        wall_near: wp.array(dtype=wp.int32),
         dt: Real,
-        rolling: int,
-        record: int,
         pair_rec: ContactRecords,
-        wall_rec: ContactRecords,
         # accumulators
         force: wp.array(dtype=Vec3),
         torque: wp.array(dtype=Vec3),
@@ -238,10 +237,56 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 if wp.static(record_flag):
                     write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
                                  sphere_contact_area(p, h_i, ri, d, r_star), f)
+        wp.atomic_add(force, i, f_i)
+        wp.atomic_add(torque, i, t_i)
 
-        pwp = pw[mat_i]
+    return sphere_contacts
+
+
+def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
+    @wp.kernel(module="unique")
+    def sphere_wall_contacts(
+        # model
+        radius: wp.array(dtype=Real),
+        mass: wp.array(dtype=Real),
+        inertia: wp.array(dtype=Vec3),
+        material: wp.array(dtype=wp.int32),
+        pw: wp.array(dtype=ContactParams),
+        walls: Walls,
+        # state
+        active: wp.array(dtype=wp.int32),
+        pos: wp.array(dtype=Vec3),
+        vel: wp.array(dtype=Vec3),
+        omega: wp.array(dtype=Vec3),
+        # contacts
+        wall_hist: wp.array(dtype=Vec3),
+        wall_rhist: wp.array(dtype=Vec3),
+        wall_mask: wp.array(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
+        dt: Real,
+        wall_rec: ContactRecords,
+        # accumulators
+        force: wp.array(dtype=Vec3),
+        torque: wp.array(dtype=Vec3),
+    ):
+        i = wp.tid()
         mask = wall_mask[i]
         near = wall_near[i]
+        if wp.static(not record_flag):
+            if (mask | near) == 0:
+                return  # no wall within reach and no wall history: most particles of a bed
+        if active[i] == 0:
+            return
+        zero = Real(0.0)
+        xi = pos[i]
+        vi = vel[i]
+        wi = omega[i]
+        ri = radius[i]
+        mi = mass[i]
+        ii = wp.min(inertia[i][0], wp.min(inertia[i][1], inertia[i][2]))
+        f_i = Vec3(zero, zero, zero)
+        t_i = Vec3(zero, zero, zero)
+        pwp = pw[material[i]]
         new_mask = int(0)
         for w in range(walls.count):
             slot = i * walls.count + w
@@ -261,25 +306,37 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
             new_mask = new_mask | (1 << w)
             arm_i = q - xi
             v_rel = -(vi + wp.cross(wi, arm_i))
-            f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot], mi, ri, ii,
-                                                  dt)
-            wall_hist[slot] = h
-            wall_rhist[slot] = hr
-            f_i = f_i - f
-            t_i = t_i - wp.cross(arm_i, f) - m_roll
+            if wp.static(linear_flag):
+                # linear wall contact set, no rolling resistance anywhere: no rolling part
+                f, h, fn_abs = linear_contact_law(pwp, d, n, v_rel, wall_hist[slot], mi, dt)
+                wall_hist[slot] = h
+                f_i = f_i - f
+                t_i = t_i - wp.cross(arm_i, f)
+            else:
+                f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot], mi,
+                                                      ri, ii, dt)
+                wall_hist[slot] = h
+                wall_rhist[slot] = hr
+                f_i = f_i - f
+                t_i = t_i - wp.cross(arm_i, f) - m_roll
             if wp.static(record_flag):
                 write_record(wall_rec, slot, q, n, d, cap_volume(ri, d), sphere_contact_area(pwp, s, ri, d, ri), f)
 
         if new_mask != mask:
             wall_mask[i] = new_mask
-        wp.atomic_add(force, i, f_i)
-        wp.atomic_add(torque, i, t_i)
+        if new_mask != 0:
+            wp.atomic_add(force, i, f_i)
+            wp.atomic_add(torque, i, t_i)
 
-    return sphere_contacts
+    return sphere_wall_contacts
 
 
-#: the compiled variants, keyed by (record, rolling, linear): the hot path carries no record or rolling branches,
-#: and ``linear`` (one material, a linear particle-particle set, no rolling resistance anywhere) calls
+#: the compiled pair variants, keyed by (record, rolling, linear): the hot path carries no record or rolling
+#: branches, and ``linear`` (one material, a linear particle-particle set, no rolling resistance anywhere) calls
 #: ``linear_contact_law`` with the one parameter set for every pair (about a fifth of the pair loop's cost)
 SPHERE_CONTACTS = {(r, o, lin): _make_sphere_contacts(r, o, lin) for r in (False, True) for o in (False, True)
                    for lin in (False, True) if not (o and lin)}
+
+#: the compiled wall variants, keyed by (record, linear): ``linear`` (every particle-wall set linear, no rolling
+#: resistance anywhere) calls ``linear_contact_law`` and keeps no rolling history
+SPHERE_WALL_CONTACTS = {(r, lin): _make_sphere_wall_contacts(r, lin) for r in (False, True) for lin in (False, True)}
