@@ -111,8 +111,7 @@ def _record_step_launches(sim) -> dict:
         cmd.launch()
         return None
 
-    if hasattr(sim, "_cmds"):
-        sim._cmds.clear()  # the simulation's own recorded commands: record them again, through the spy
+    _forget_commands(sim)  # the simulation's own recorded commands: record them again, through the spy
     warp.launch = spy
     try:
         sim._compute_forces(False)
@@ -125,11 +124,19 @@ def _record_step_launches(sim) -> dict:
     return cmds
 
 
+def _forget_commands(sim) -> None:
+    """Drop the simulation's recorded launches and step graphs, the current ones and the kept ones."""
+    for name in ("_cmds", "_cmd_cache"):
+        if hasattr(sim, name):
+            getattr(sim, name).clear()
+    if hasattr(sim, "_graphs"):
+        sim._graphs.clear()
+
+
 def _rebuild(sim) -> None:
     """``Simulation._rebuild()``, dropping the simulation's recorded launches (they hold the swapped arrays)."""
     sim._rebuild()
-    if hasattr(sim, "_cmds"):
-        sim._cmds.clear()
+    _forget_commands(sim)
 
 
 def _capture(cmds, dev):
@@ -153,7 +160,8 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
     clock = time.process_time if dev.is_cpu else time.perf_counter
     if sim._forces_done:
         sim._integrate()
-    acc = {"contact_wall": 0.0, "integrate_wall": 0.0, "contact_kernel": 0.0, "integrate_kernel": 0.0}
+    acc = {"contact_wall": 0.0, "integrate_wall": 0.0, "contact_kernel": 0.0, "wall_kernel": 0.0,
+           "integrate_kernel": 0.0}
     graphs = None
     cmds = None
     done = 0
@@ -162,9 +170,10 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
             _rebuild(sim)
             graphs = None
         if graphs is None:
-            # record the simulation's own launches (one untimed step) and capture them as two graphs
+            # record the simulation's own launches (one untimed step) and capture each as a graph: the contact
+            # kernel, the sphere-wall kernel (spheres with walls), the integrator
             cmds = _record_step_launches(sim)
-            graphs = (_capture(cmds["forces"], dev), _capture(cmds["integrate"], dev))
+            graphs = ([_capture([c], dev) for c in cmds["forces"]], _capture(cmds["integrate"], dev))
             continue
         # a real step, by piece
         _sync(dev)
@@ -179,16 +188,17 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
         if sim._needs_rebuild:
             continue  # the next step rebuilds (the graphs would hold the old list): this step is left out
         # a replayed step
-        a = clock()
-        wp.capture_launch(graphs[0])
-        _sync(dev)
+        for k, g in enumerate(graphs[0]):
+            a = clock()
+            wp.capture_launch(g)
+            _sync(dev)
+            acc["contact_kernel" if k == 0 else "wall_kernel"] += clock() - a
         b = clock()
         wp.capture_launch(graphs[1])
         _sync(dev)
         c = clock()
         acc["contact_wall"] += real_c
         acc["integrate_wall"] += real_i
-        acc["contact_kernel"] += b - a
         acc["integrate_kernel"] += c - b
         done += 1
         # the replay skipped the integrator's flag check: do it here
@@ -218,12 +228,14 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
         t_b += clock() - a
     build_s = t_b / builds_to_time
     contact_k, integrate_k = acc["contact_kernel"] / done, acc["integrate_kernel"] / done
+    wall_k = acc["wall_kernel"] / done
     wall_step = (acc["contact_wall"] + acc["integrate_wall"]) / done
     return {
         "neighbor_build": build_s * builds_per_step,
         "contact_kernel": contact_k,
+        "wall_kernel": wall_k,
         "integrate_kernel": integrate_k,
-        "host_overhead": wall_step - contact_k - integrate_k,
+        "host_overhead": wall_step - contact_k - wall_k - integrate_k,
         "_build_s_per_build": build_s,
         "_phase_run_step_s": wall_step + build_s * builds_per_step,
         "_contact_launch_wall_s": acc["contact_wall"] / done,
@@ -281,7 +293,7 @@ def describe_tracdem(sim, x_start: np.ndarray, rounds: list[dict], phase_steps: 
     steps = rounds[-1]["steps"]
     builds = rounds[-1]["neighbor_builds"]
     phases = phase_split(sim, phase_steps, builds / steps)
-    keys = ("neighbor_build", "contact_kernel", "integrate_kernel", "host_overhead")
+    keys = ("neighbor_build", "contact_kernel", "wall_kernel", "integrate_kernel", "host_overhead")
     total = sum(phases[k] for k in keys)
     return {
         "steps": steps, "warmup_steps": WARMUP_STEPS, "rounds": rounds,
@@ -300,7 +312,8 @@ def describe_tracdem(sim, x_start: np.ndarray, rounds: list[dict], phase_steps: 
         "integrate_launch_us_per_step": phases["_integrate_launch_wall_s"] * 1e6,
         "recorded_cmd_kernels_us_per_step": phases["_recorded_launch_step_s"] * 1e6,
         "build_ms_per_build": phases["_build_s_per_build"] * 1e3,
-        "contact_kernel_ns_per_contact": phases["contact_kernel"] / max(n_pp + n_pw, 1) * 1e9,
+        "contact_kernel_ns_per_contact": phases["contact_kernel"] / max(n_pp, 1) * 1e9,
+        "wall_kernel_ns_per_wall_contact": phases["wall_kernel"] / max(n_pw, 1) * 1e9,
         "contact_kernel_ns_per_list_pair": phases["contact_kernel"] / max(list_pairs, 1) * 1e9,
     }
 
@@ -340,13 +353,13 @@ def print_table(results: list[dict]) -> None:
     print()
     print("tracdem time per step by phase, us (% of their sum); 'step' = timed run (median), "
           "'phase run' = the steps timed by phase:")
-    print(f"{'N':>7} {'step':>8} {'phase run':>9} {'nbr build':>16} {'contact kernel':>16} {'integrate':>16}"
-          f" {'host overhead':>16} {'ns/contact':>10}")
+    print(f"{'N':>7} {'step':>8} {'phase run':>9} {'nbr build':>16} {'contact kernel':>16} {'wall kernel':>16}"
+          f" {'integrate':>16} {'host overhead':>16} {'ns/contact':>10}")
     for r in results:
         t = r["tracdem"]
         us, pc = t["phase_us_per_step"], t["phase_percent"]
-        cells = [f"{us[k]:.1f} ({pc[k]:.1f}%)" for k in ("neighbor_build", "contact_kernel", "integrate_kernel",
-                                                          "host_overhead")]
+        cells = [f"{us.get(k, 0.0):.1f} ({pc.get(k, 0.0):.1f}%)" for k in (
+            "neighbor_build", "contact_kernel", "wall_kernel", "integrate_kernel", "host_overhead")]
         print(f"{r['n']:>7} {t['us_per_step']:>8.1f} {t['phase_run_us_per_step']:>9.1f} "
               + " ".join(f"{c:>16}" for c in cells) + f" {t['contact_kernel_ns_per_contact']:>10.1f}")
     if peers:

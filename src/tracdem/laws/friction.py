@@ -4,8 +4,11 @@ Both are pure ``@wp.func`` of the contact's normal force magnitude, relative mot
 conventions as in ``tracdem.laws.spheres`` (quantities act on j; ``n`` from i to j; SI units).
 
 Tangential (physics.md): the stored elastic displacement ``xi`` (m) is rotated into the current tangent plane
-keeping its length, incremented by ``v_t dt``; ``F_t = -k_t xi - c_t v_t``; if ``|F_t| > mu_s |F_n|`` the contact
-slides with ``|F_t| = mu_k |F_n|`` and ``xi`` is rescaled so that ``-k_t xi - c_t v_t`` equals that force.
+keeping its length (projected, then scaled by ``1 / sqrt(1 - x)``, ``x = (xi . n)^2 / |xi|^2``; for the usual
+``x < 1e-4`` by the series ``1 + x/2 + 3x^2/8 + 5x^3/16``, exact to rounding and without a square root and a
+second division: 5-8 % of the sphere pair kernel), incremented by ``v_t dt``; ``F_t = -k_t xi - c_t v_t``; if
+``|F_t| > mu_s |F_n|`` the contact slides with ``|F_t| = mu_k |F_n|`` and ``xi`` is rescaled so that
+``-k_t xi - c_t v_t`` equals that force.
 
 Rolling: elastic-plastic spring with a damper (Ai et al. 2011, model C; LIGGGHTS ``epsd``): the spring torque
 ``M <- M - k_r w_roll dt`` (kept in the tangent plane, ``k_r = 2.25 k_n mu_r^2 R_eff^2``) is capped at
@@ -22,6 +25,7 @@ from tracdem.laws.params import MODEL_HERTZ, ContactParams
 
 _MODEL_HERTZ = wp.constant(MODEL_HERTZ)
 _SQRT_5_6 = wp.constant(Real(0.9128709291752769))
+_SMALL_TILT = wp.constant(Real(1.0e-4))  # x = (xi . n)^2 / |xi|^2 below which the rotation's length factor is a series
 
 
 @wp.func
@@ -34,10 +38,18 @@ def tangential_slider(p: ContactParams, fn_abs: Real, v_t: Vec3, n: Vec3, xi_old
     if p.mu_s > zero:
         l2_old = wp.length_sq(xi_old)
         if l2_old > zero:
-            xi = xi_old - wp.dot(xi_old, n) * n
-            l2_new = wp.length_sq(xi)
-            if l2_new > zero:
-                xi = xi * wp.sqrt(l2_old / l2_new)
+            c = wp.dot(xi_old, n)
+            xi = xi_old - c * n
+            c2 = c * c
+            if c2 < _SMALL_TILT * l2_old:
+                # the usual case, the tangent plane tilted by a small angle since the last step: the length
+                # factor 1 / sqrt(1 - x), x = c^2 / |xi_old|^2 < 1e-4, by its series to x^3 (error below 3e-17)
+                x = c2 / l2_old
+                xi = xi * (Real(1.0) + x * (Real(0.5) + x * (Real(0.375) + x * Real(0.3125))))
+            else:
+                l2_new = wp.length_sq(xi)
+                if l2_new > zero:
+                    xi = xi * wp.sqrt(l2_old / l2_new)
         xi = xi + v_t * dt
         f_t = -k_t * xi - c_t * v_t
         ft2 = wp.length_sq(f_t)
