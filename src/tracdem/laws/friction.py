@@ -6,7 +6,7 @@ conventions as in ``tracdem.laws.spheres`` (quantities act on j; ``n`` from i to
 Tangential (physics.md): the stored elastic displacement ``xi`` (m) is rotated into the current tangent plane
 keeping its length (projected, then scaled by ``1 / sqrt(1 - x)``, ``x = (xi . n)^2 / |xi|^2``; for the usual
 ``x < 1e-4`` by the series ``1 + x/2 + 3x^2/8 + 5x^3/16``, exact to rounding and without a square root and a
-second division: 5-8 % of the sphere pair kernel), incremented by ``v_t dt``; ``F_t = -k_t xi - c_t v_t``; if
+second division: 1-3 % of a settled sphere bed's step), incremented by ``v_t dt``; ``F_t = -k_t xi - c_t v_t``; if
 ``|F_t| > mu_s |F_n|`` the contact slides with ``|F_t| = mu_k |F_n|`` and ``xi`` is rescaled so that
 ``-k_t xi - c_t v_t`` equals that force.
 
