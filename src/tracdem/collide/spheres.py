@@ -288,7 +288,11 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
         t_i = Vec3(zero, zero, zero)
         pwp = pw[material[i]]
         new_mask = int(0)
+        todo = near | mask
         for w in range(walls.count):
+            if wp.static(not record_flag):
+                if (todo >> w) == 0:
+                    break  # no wall from w on is in reach or holds a history (2-3 % of a settled bed's step)
             slot = i * walls.count + w
             if (near >> w) & 1 == 0:
                 if wp.static(record_flag):
