@@ -280,7 +280,7 @@ class Simulation:
         pw_set = scene.particle_wall if scene.particle_wall is not None else pp_set
         self._linear_walls = bool(not self._rolling and pw_set is not None and pw_set.model == "linear")
         self.step_count = 0
-        self.use_step_graph = True  # plain steps replay one captured graph (``_step_graph``); False: two launches
+        self.use_step_graph = True  # plain steps replay one captured graph (``_step_graph``); False: launches
         self._needs_rebuild = True
         self._forces_done = False
         self._cmds: dict = {}  # the current recorded commands by key (cleared when arrays may have been replaced)
@@ -585,8 +585,8 @@ class Simulation:
             self.nbr.hist, self.nbr.rhist, self.dt, self.pair_rec], [self.force, self.torque]
 
     def _wall_launch(self, record: bool):
-        """The sphere-wall kernel (its own launch: in the pair kernel the wall loop cost 25 % of the pair kernel
-        at 1,000-8,000 settled spheres, a third of them near a wall; alone it costs 10-15 %)."""
+        """The sphere-wall kernel, a launch of its own: inside the pair kernel the wall loop slowed the pair loop
+        by 30-40 % (settled beds of 1,000-8,000 spheres; ``tracdem.collide.spheres``)."""
         return SPHERE_WALL_CONTACTS[(bool(record), self._linear_walls)], [
             self.radius, self.mass, self.inertia, self.material, self.pw_params, self.walls, self.active, self.pos,
             self.vel_pred, self.omega_pred, self.wall_hist, self.wall_rhist, self.wall_mask, self.wall_near,

@@ -14,8 +14,8 @@ skips the rolling-history traffic; the ``linear`` variant (one material, linear 
 
 ``sphere_wall_contacts``: one thread per particle, every wall. Wall histories are kept per (particle, wall) slot;
 a bit per wall in ``wall_mask[i]`` says which slots hold a history, and a second mask ``wall_near[i]``, made at
-each list build, says which walls are within reach, so a particle far from every wall returns at once. Up to 32
-walls for now. Why a kernel of its own: the wall loop inside the pair kernel made the pair kernel 30-40 % slower
+each list build, says which walls are within reach, so a particle far from every wall returns at once and the
+loop over the walls stops after the last one in reach or with a history. Up to 32 walls for now. Why a kernel of its own: the wall loop inside the pair kernel made the pair kernel 30-40 % slower
 at 1,000-8,000 settled spheres, of which a third or less are near a wall (measured on throwaway copies, ns per
 particle: pairs alone 120 plus walls alone 20 at N = 1,000, 136 plus 12 at 8,000, against 182-188 and 190-203
 fused); the pair loop compiles to faster code without the wall code in the same function.
