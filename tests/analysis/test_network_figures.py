@@ -169,12 +169,42 @@ def test_sequence_shares_colour_limits():
     try:
         f_all = np.concatenate([contact_values(f, "force") for f in frames])
         norm = fig.sequence_norms["force"]
-        assert (norm.vmin, norm.vmax) == (f_all.min(), f_all.max())
+        # one pair of limits for the row: the minimum and the 99.5th percentile of all its frames' values
+        assert (norm.vmin, norm.vmax) == (f_all.min(), np.percentile(f_all, 99.5))
+        assert norm.extend == ("max" if f_all.max() > norm.vmax else "neither")
         grid = [a for a in fig.axes if a.get_label() != "<colorbar>"]
         assert len(grid) == 3 * 3
         assert [a.get_title() for a in grid[:3]] == ["t = 0 s", "t = 0.1 s", "t = 0.2 s"]
     finally:
         plt.close(fig)
+    fig = plot_sequence(frames, quantities=("force",), dpi=40, panel_size=2.0, percentile=None)
+    try:
+        norm = fig.sequence_norms["force"]
+        assert (norm.vmin, norm.vmax) == (f_all.min(), f_all.max()) and norm.extend == "neither"
+    finally:
+        plt.close(fig)
+
+
+def test_sequence_limits_ignore_a_few_extreme_contacts():
+    """A pouring's newest contacts (tiny areas, forces that are almost all damping) have tractions a thousand
+    times the settled network's: they must not set the row's colour limit, and the colour bar shows that values
+    lie beyond it."""
+    from tracdem.plot.networks import robust_limits, sequence_norms
+
+    frames = [ac.random_packing(40, seed=s, time=0.1 * s) for s in range(3)]
+    t_all = np.concatenate([contact_values(f, "traction") for f in frames])
+    typical = float(t_all.max())
+    fr = frames[1]
+    fr.contacts.area[0] *= 1e-6  # one contact with a millionth of its area
+    fr.contacts.traction_magnitude[0] *= 1e6
+    assert contact_values(fr, "traction")[0] > 100 * typical
+    norm = sequence_norms(frames, ("traction",))["traction"]
+    assert norm.vmax <= typical and norm.extend == "max"
+    # log scale: the lower limit is robust too; few values: all are kept
+    lo, hi = robust_limits(np.r_[1e-12, np.linspace(1.0, 2.0, 999)], "log")
+    assert lo > 1e-12 and hi < 2.0
+    assert robust_limits(np.array([3.0, 3.0]), "linear") == (3.0, 3.0)
+    assert robust_limits(np.array([]), "linear") == (None, None)
 
 
 def test_chains_figure(ax):

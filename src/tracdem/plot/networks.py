@@ -416,10 +416,43 @@ def _frame_list(source: Any, frames: Any) -> list[Frame]:
     return [source.frame(i) for i in idx]
 
 
+def robust_limits(values: np.ndarray, scale: str = "linear", percentile: float | None = 99.5) -> tuple:
+    """Colour limits that a handful of extreme values cannot set: ``(lo, hi)`` with ``hi`` the ``percentile`` of
+    the finite values (and, for ``scale="log"``, ``lo`` the ``100 - percentile`` of the positive ones; else the
+    minimum). ``percentile=None``: minimum and maximum. Returns ``(None, None)`` when there are no values.
+
+    Why: during a pouring, contacts a few steps old have areas of 1e-11 m^2 and forces that are almost all damping,
+    so their tractions reach MPa while the settled network's are kPa; with min-max limits a sequence's traction row
+    is one dark colour."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if scale == "log":
+        v = v[v > 0.0]
+    if not v.size:
+        return None, None
+    if percentile is None:
+        return float(v.min()), float(v.max())
+    hi = float(np.percentile(v, percentile))
+    lo = float(np.percentile(v, 100.0 - percentile)) if scale == "log" else float(v.min())
+    if hi <= lo:  # a few distinct values: keep them all
+        lo, hi = float(v.min()), float(v.max())
+    return lo, hi
+
+
+def _extend(norm, values: np.ndarray) -> str:
+    """The colour bar's ``extend`` for ``values`` drawn with ``norm``: arrows where values lie beyond a limit."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    below = bool(v.size and v.min() < norm.vmin)
+    above = bool(v.size and v.max() > norm.vmax)
+    return {(False, False): "neither", (True, False): "min", (False, True): "max"}.get((below, above), "both")
+
+
 def sequence_norms(frames: Sequence[Frame], quantities: Sequence[str], *, threshold: Any = None,
-                   scale: str = "linear", walls: bool = True) -> dict[str, Any]:
-    """Colour norms shared by all ``frames``: per quantity, limits over every frame's drawn values (and
-    ``"speed"``)."""
+                   scale: str = "linear", walls: bool = True, percentile: float | None = 99.5) -> dict[str, Any]:
+    """Colour norms shared by all ``frames``: per contact quantity, limits over every frame's drawn values by
+    ``robust_limits`` (``percentile=None``: minimum and maximum); ``"speed"``: minimum and maximum. Each norm
+    carries the ``extend`` of its colour bar (arrows where drawn values lie beyond a limit)."""
     out: dict[str, Any] = {}
     for name in quantities:
         vals = []
@@ -429,8 +462,12 @@ def sequence_norms(frames: Sequence[Frame], quantities: Sequence[str], *, thresh
             if not walls:
                 keep &= np.asarray(fr.contacts.j) >= 0
             vals.append(v[keep])
-        out[name] = make_norm(np.concatenate(vals) if vals else np.zeros(0), scale)
+        v = np.concatenate(vals) if vals else np.zeros(0)
+        lo, hi = robust_limits(v, scale, percentile)
+        out[name] = make_norm(v, scale, lo, hi)
+        out[name].extend = _extend(out[name], v[v > 0.0] if scale == "log" else v)
     out["speed"] = make_norm(np.concatenate([speeds(fr) for fr in frames]) if frames else np.zeros(0))
+    out["speed"].extend = "neither"  # speeds have no such outliers: minimum and maximum
     return out
 
 
@@ -456,14 +493,17 @@ def plot_sequence(
     cmap: Any = NETWORK_CMAP,
     panel_size: float = 3.2,
     dpi: float = 100,
+    percentile: float | None = 99.5,
 ):
     """Frames over time as a row per quantity (``speed`` adds a first row of speed pictures), columns in time
-    order, with one colour bar per row whose limits hold over the whole row. ``source``: Results, a results
-    folder, or a list of Frames; ``frames``: indices (default all)."""
+    order, with one colour bar per row whose limits hold over the whole row: by default up to the 99.5th
+    percentile of the row's values (``sequence_norms``; the bar's arrow marks values beyond, drawn in the end
+    colour), ``percentile=None`` for minimum and maximum. ``source``: Results, a results folder, or a list of
+    Frames; ``frames``: indices (default all)."""
     _, plt = _mpl()
     frs = _frame_list(source, frames)
     rows = (["speed"] if speed else []) + list(quantities)
-    norms = sequence_norms(frs, quantities, threshold=threshold, scale=scale, walls=walls)
+    norms = sequence_norms(frs, quantities, threshold=threshold, scale=scale, walls=walls, percentile=percentile)
     xl, yl = _union_limits(frs, plane)
     aspect = (yl[1] - yl[0]) / max(xl[1] - xl[0], 1e-300)
     h = float(np.clip(panel_size * aspect, 0.4 * panel_size, 1.6 * panel_size)) + 0.6
@@ -487,7 +527,7 @@ def plot_sequence(
                 ax.set_xlabel("")
         label = "speed |v| (m/s)" if name == "speed" else quantity(name).axis_label
         sm = cm.ScalarMappable(norm=norms[name], cmap="viridis" if name == "speed" else cmap)
-        fig.colorbar(sm, ax=list(axes[r]), shrink=0.9, label=label)
+        fig.colorbar(sm, ax=list(axes[r]), shrink=0.9, label=label, extend=getattr(norms[name], "extend", "neither"))
     fig.sequence_norms = norms
     return fig
 
