@@ -97,6 +97,9 @@ def check_cubes(m: dict, quick: bool) -> list:
     def g(key: str) -> float:
         return m.get(key, math.nan)
 
+    def _kpa(x: float) -> str:  # "none" where the frame has no contact of the kind
+        return f"{x / 1e3:.3g}" if math.isfinite(x) else "none"
+
     return [
         approx("cubes in the box at the end", n, m["n_particles"], rel=0.01,
                paper_text=f"{n} (quick)" if quick else "about 1150 after 2 s"),
@@ -106,7 +109,7 @@ def check_cubes(m: dict, quick: bool) -> list:
               paper_text="distinct networks"),
         info("Spearman rank correlation of force and traction", "< 1 (complementary)", g("spearman")),
         info("mean traction: face-face / edge and vertex contacts", "-",
-             f"{g('face_face_traction') / 1e3:.3g} / {g('other_traction') / 1e3:.3g} kPa"),
+             f"{_kpa(g('face_face_traction'))} / {_kpa(g('other_traction'))} kPa"),
         info("mean distance from the bottom-right corner: top-10 % force / top-10 % traction / all", "-",
              f"{g('corner_distance_top_force'):.3f} / {g('corner_distance_top_traction'):.3f}"
              f" / {g('corner_distance_all'):.3f} m"),
