@@ -164,8 +164,16 @@ def measure_large(out_dir: Path, quick: bool) -> tuple[dict, list[Path], list[st
          if quick else "Scenario large-network.toml as it is: 2000 cubes, 5 s."),
         *(["The reduced bed is too shallow for the two traction-by-kind claims (face-to-face contacts lower the "
            "traction; high tractions over edges): over five pourings they fail in some at every time step, T_c/100 "
-           "included, and in most once the bed has settled (benchmarks/large_dt.py); the full case holds them."]
-          if quick else []),
+           "included, and in most once the bed has settled (benchmarks/large_dt.py); the full case holds "
+          "each in two of its three pourings so far (see its notes)."]
+          if quick else ["The two traction-by-kind claims are weak effects here too: of three full pourings "
+                         "(2026-12-13: dt = T_c/100; T_c/40; T_c/40 after a rounding-level change of the "
+                         "tangential law) the face-face contacts' mean traction was 6.88 / 6.55 / 7.60 kPa against "
+                         "7.28 / 7.34 / 7.33 kPa for the other kinds (medians 4.95 / 4.79 / 4.80 against 5.50 / "
+                         "5.60 / 5.58 kPa, but a face-face traction lies below another contact's with probability "
+                         "only 0.52 / 0.54 / 0.51), and the top-10 % tractions were 95 / 94 / 90 % edge and "
+                         "vertex contacts against 92 % of all contacts: each claim held in two of the three. The "
+                         "other ten claims held in all three."]),
         "Insertion: four inlets over the same box, one per second (680, 470, 730, 120 cubes at steady rates), "
         "since the paper gives only the counts; inertia_factor = 1.8 (the bounding sphere's moments, "
         "BlazeDEM-GPU's convention) for the paper's unquantified \"modified inertia tensor\".",
