@@ -55,11 +55,11 @@ CASES: dict[str, Case] = {c.name: c for c in (
     Case("spheres-4-cases", "Spheres in the slide box: conservative, damped, frictional, both", "4.1",
          ("spheres-conservative.toml", "spheres-damped-frictionless.toml", "spheres-undamped-frictional.toml",
           "spheres-damped-frictional.toml"),
-         _lazy("spheres", "measure"), _lazy("spheres", "check"), "about 2 minutes", "about 40 s"),
+         _lazy("spheres", "measure"), _lazy("spheres", "check"), "about a minute", "about 20 s"),
     Case("cubes-slide-box", "Cubes filling the slide box (about 1150 cubes after 2 s)",
          "4 (figure force_traction_chains)",
          ("cubes-slide-box.toml",), _lazy("slidebox", "measure_cubes"), _lazy("slidebox", "check_cubes"),
-         "about half an hour", "about 1 minute"),
+         "about 10 minutes", "about 1 minute"),
     Case("large-network", "Large force and traction networks: 2000 cubes, 5 s", "4.2.3", ("large-network.toml",),
          _lazy("slidebox", "measure_large"), _lazy("slidebox", "check_large"), "about half an hour", "about a minute"),
 )}
