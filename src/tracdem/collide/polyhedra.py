@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from tracdem.collide.spheres import ContactRecords, Walls, pair_params, rolling_inertia, write_record
+from tracdem.collide.spheres import ContactRecords, Walls, min_moment, pair_params, rolling_inertia, write_record
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.params import MODEL_ENERGY, ContactParams
 from tracdem.laws.polyhedra import polyhedron_contact_law
@@ -134,7 +134,7 @@ def _make_polyhedron_contacts(small_only: bool):
         ri = radius[i]
         mi = mass[i]
         si = shape[i]
-        ii = wp.min(inertia[i][0], wp.min(inertia[i][1], inertia[i][2]))
+        ii = min_moment(inertia, i)
         mat_i = material[i]
         f_i = zv
         t_i = zv

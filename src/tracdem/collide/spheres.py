@@ -93,12 +93,18 @@ def pair_params(pp: wp.array(dtype=ContactParams), p_same: ContactParams, n_mate
 
 
 @wp.func
+def min_moment(inertia: wp.array(dtype=Vec3), i: int):
+    """The smallest principal moment of inertia of body i (kg m^2), the rolling-resistance regularisation's."""
+    return wp.min(inertia[i][0], wp.min(inertia[i][1], inertia[i][2]))
+
+
+@wp.func
 def rolling_inertia(p: ContactParams, inertia: wp.array(dtype=Vec3), i_min: Real, j: int):
     """Effective moment of inertia ``I_i I_j / (I_i + I_j)`` of the rolling-resistance regularisation (kg m^2),
     from the smallest principal moments; zero (unused) without rolling resistance."""
     i_eff = Real(0.0)
     if p.mu_r > Real(0.0):
-        ij = wp.min(inertia[j][0], wp.min(inertia[j][1], inertia[j][2]))
+        ij = min_moment(inertia, j)
         i_eff = i_min * ij / (i_min + ij)
     return i_eff
 
@@ -180,7 +186,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         wi = omega[i]
         ri = radius[i]
         mi = mass[i]
-        ii = wp.min(inertia[i][0], wp.min(inertia[i][1], inertia[i][2]))
+        ii = min_moment(inertia, i)
         mat_i = material[i]
         f_i = Vec3(zero, zero, zero)
         t_i = Vec3(zero, zero, zero)
@@ -283,7 +289,7 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
         wi = omega[i]
         ri = radius[i]
         mi = mass[i]
-        ii = wp.min(inertia[i][0], wp.min(inertia[i][1], inertia[i][2]))
+        ii = min_moment(inertia, i)
         f_i = Vec3(zero, zero, zero)
         t_i = Vec3(zero, zero, zero)
         pwp = pw[material[i]]

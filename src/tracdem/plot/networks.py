@@ -195,17 +195,21 @@ def draw_particles(
     return coll
 
 
+def _drawable(values: np.ndarray, scale: str) -> np.ndarray:
+    """The values a colour scale can show: the finite ones (positive ones for ``scale="log"``)."""
+    if scale not in ("linear", "log"):
+        raise ValueError(f"scale must be 'linear' or 'log', got {scale!r}")
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return v[v > 0.0] if scale == "log" else v
+
+
 def make_norm(values: np.ndarray, scale: str = "linear", vmin: float | None = None, vmax: float | None = None):
     """A matplotlib norm over the finite ``values`` (positive ones for ``scale="log"``); limits default to the
     data's minimum and maximum."""
     from matplotlib.colors import LogNorm, Normalize
 
-    v = np.asarray(values, dtype=np.float64)
-    v = v[np.isfinite(v)]
-    if scale == "log":
-        v = v[v > 0.0]
-    elif scale != "linear":
-        raise ValueError(f"scale must be 'linear' or 'log', got {scale!r}")
+    v = _drawable(values, scale)
     empty = (1.0, 10.0) if scale == "log" else (0.0, 1.0)  # limits when there is nothing to show
     lo = float(vmin) if vmin is not None else (float(v.min()) if v.size else empty[0])
     hi = float(vmax) if vmax is not None else (float(v.max()) if v.size else empty[1])
@@ -424,10 +428,7 @@ def robust_limits(values: np.ndarray, scale: str = "linear", percentile: float |
     Why: during a pouring, contacts a few steps old have areas of 1e-11 m^2 and forces that are almost all damping,
     so their tractions reach MPa while the settled network's are kPa; with min-max limits a sequence's traction row
     is one dark colour."""
-    v = np.asarray(values, dtype=np.float64)
-    v = v[np.isfinite(v)]
-    if scale == "log":
-        v = v[v > 0.0]
+    v = _drawable(values, scale)
     if not v.size:
         return None, None
     if percentile is None:
@@ -439,10 +440,9 @@ def robust_limits(values: np.ndarray, scale: str = "linear", percentile: float |
     return lo, hi
 
 
-def _extend(norm, values: np.ndarray) -> str:
+def _extend(norm, values: np.ndarray, scale: str = "linear") -> str:
     """The colour bar's ``extend`` for ``values`` drawn with ``norm``: arrows where values lie beyond a limit."""
-    v = np.asarray(values, dtype=np.float64)
-    v = v[np.isfinite(v)]
+    v = _drawable(values, scale)
     below = bool(v.size and v.min() < norm.vmin)
     above = bool(v.size and v.max() > norm.vmax)
     return {(False, False): "neither", (True, False): "min", (False, True): "max"}.get((below, above), "both")
@@ -465,7 +465,7 @@ def sequence_norms(frames: Sequence[Frame], quantities: Sequence[str], *, thresh
         v = np.concatenate(vals) if vals else np.zeros(0)
         lo, hi = robust_limits(v, scale, percentile)
         out[name] = make_norm(v, scale, lo, hi)
-        out[name].extend = _extend(out[name], v[v > 0.0] if scale == "log" else v)
+        out[name].extend = _extend(out[name], v, scale)
     out["speed"] = make_norm(np.concatenate([speeds(fr) for fr in frames]) if frames else np.zeros(0))
     out["speed"].extend = "neither"  # speeds have no such outliers: minimum and maximum
     return out
