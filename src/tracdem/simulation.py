@@ -165,6 +165,8 @@ def _wall_prisms(scene: Scene, first_shape: int):
 
 def _wall_arrays(scene: Scene, device, prism_slots=None) -> tuple[Walls, list[np.ndarray]]:
     kinds, points, normals, vstart, vcount, verts = [], [], [], [], [], []
+    names = [m.name for m in scene.materials]
+    wall_mat = [-1 if w.material is None else names.index(w.material) for w in scene.walls]
     for w in scene.walls:
         if isinstance(w, Plane):
             n = np.asarray(w.normal, float)
@@ -189,6 +191,7 @@ def _wall_arrays(scene: Scene, device, prism_slots=None) -> tuple[Walls, list[np
     walls.vstart = wp.array(np.asarray(vstart, np.int32), dtype=wp.int32, device=device)
     walls.vcount = wp.array(np.asarray(vcount, np.int32), dtype=wp.int32, device=device)
     walls.verts = wp.array(np.asarray(verts, float).reshape(-1, 3), dtype=Vec3, device=device)
+    walls.material = wp.array(np.asarray(wall_mat or [-1], np.int32), dtype=wp.int32, device=device)
     slots = prism_slots or [(-1, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))] * max(1, 2 * len(kinds))
     walls.prism_shape = wp.array(np.array([s[0] for s in slots], np.int32), dtype=wp.int32, device=device)
     walls.prism_pos = wp.array(np.array([s[1] for s in slots], float).reshape(-1, 3), dtype=Vec3, device=device)
@@ -258,7 +261,10 @@ class Simulation:
         self._last_sort_step: int | None = None  # the first list build sorts when sorting is on
         self.slot_id = wp.array(np.arange(self.capacity, dtype=np.int32), dtype=wp.int32, device=self.device)
         self._slot_id_np = np.arange(self.capacity, dtype=np.int64)
-        self.nbr = NeighborList(self.capacity, self.domain_lo, self.domain_hi, self.r_max, self.skin, self.device)
+        # the list reaches the skin plus the longest touch distance of a cohesive law beyond contact
+        self.reach_skin = self.skin + self.params.touch
+        self.nbr = NeighborList(self.capacity, self.domain_lo, self.domain_hi, self.r_max, self.reach_skin,
+                                self.device)
         self.nw = len(scene.walls)
         self.wall_hist = wp.zeros(max(1, self.capacity * self.nw), dtype=Vec3, device=self.device)
         self.wall_rhist = wp.zeros(max(1, self.capacity * self.nw), dtype=Vec3, device=self.device)
@@ -269,16 +275,13 @@ class Simulation:
         self.pair_kind = wp.zeros(self.nbr.pair_capacity, dtype=wp.int8, device=self.device)
         self.wall_kind = wp.zeros(max(1, self.capacity * self.nw), dtype=wp.int8, device=self.device)
         self.flags = wp.zeros(3, dtype=wp.int32, device=self.device)
-        self._rolling = int(any(c is not None and c.rolling_friction > 0.0
-                                for c in (scene.particle_particle, scene.particle_wall)))
-        # the sphere kernel's fast variant: one material, linear pairs, no rolling resistance
-        pp_set = scene.particle_particle
-        self._linear_pairs = bool(len(scene.materials) == 1 and not self._rolling and pp_set is not None
-                                  and pp_set.model == "linear")
-        # and of the sphere-wall kernel: linear wall contacts (the particle-wall set, else the particle-particle
-        # one, as in ``params_tables``), no rolling resistance
-        pw_set = scene.particle_wall if scene.particle_wall is not None else pp_set
-        self._linear_walls = bool(not self._rolling and pw_set is not None and pw_set.model == "linear")
+        # the kernels' variants, from the parameter tables of the pairs the scene forms
+        self._rolling = int(self.params.rolling)
+        self._cohesive = bool(self.params.cohesive)
+        # the sphere kernel's fast variant: every sphere pair of one linear set, no rolling resistance anywhere
+        self._linear_pairs = bool(not self._rolling and self.params.uniform_linear("sphere-sphere"))
+        # and of the sphere-wall kernel: linear wall contacts, no rolling resistance anywhere
+        self._linear_walls = bool(not self._rolling and self.params.linear_walls("sphere-wall"))
         self.step_count = 0
         self.use_step_graph = True  # plain steps replay one captured graph (``_step_graph``); False: launches
         self._needs_rebuild = True
@@ -336,7 +339,7 @@ class Simulation:
         self.inv_mass = wp.array(1.0 / mass, dtype=Real, device=d)
         self.inertia = wp.array(inertia, dtype=Vec3, device=d)
         self.material = wp.array(material, dtype=wp.int32, device=d)
-        self.pp_params, self.pw_params = params_tables(sc.materials, sc.particle_particle, sc.particle_wall, d)
+        self.params = params_tables(sc, d)
         self.walls, self._wall_np = _wall_arrays(sc, d, prism_slots if self.polyhedra else None)
         self.gravity = wp.vec3d(*np.asarray(sc.gravity, float))
         # domain box for the cell grid: initial particles, inlets, finite walls and plane anchors
@@ -441,7 +444,7 @@ class Simulation:
         src = self._reorder() if self._sort_due() else None
         wp.copy(self.x_ref, self.pos)
         self.nbr.build(self.pos, self.radius, self.active, src)
-        wp.launch(near_walls, dim=self.capacity, inputs=[self.pos, self.radius, self.active, self.walls, self.skin],
+        wp.launch(near_walls, dim=self.capacity, inputs=[self.pos, self.radius, self.active, self.walls, self.reach_skin],
                   outputs=[self.wall_near], device=self.device)
         if self.pair_rec.flag.shape[0] < self.nbr.pair_capacity:
             self.pair_rec = _records(self.nbr.pair_capacity, self.device)
@@ -572,25 +575,29 @@ class Simulation:
 
     def _force_launch(self, record: bool):
         if self.polyhedra:
-            return POLYHEDRON_CONTACTS[self._small_shapes], [
+            tables = self.params.tables
+            return POLYHEDRON_CONTACTS[(self._small_shapes, self._cohesive)], [
                 self.shape, self.shape_table, self.ref_area, self.radius, self.mass, self.inertia, self.material,
-                len(self.scene.materials), self.pp_params, self.pw_params, self.walls, self.active, self.pos,
+                len(self.scene.materials), tables["polyhedron-polyhedron"], tables["polyhedron-wall"], self.walls,
+                self.active, self.pos,
                 self.quat, self.vel_pred, self.omega_pred, self.nbr.start, self.nbr.count, self.nbr.j, self.nbr.hist,
                 self.nbr.rhist, self.wall_hist, self.wall_rhist, self.wall_mask, self.wall_near, self.dt,
                 self._rolling, 1 if record else 0, self.pair_rec, self.wall_rec, self.pair_kind, self.wall_kind], [
                 self.force, self.torque]
-        return SPHERE_CONTACTS[(bool(record), bool(self._rolling), self._linear_pairs)], [
-            self.radius, self.mass, self.inertia, self.material, len(self.scene.materials), self.pp_params,
-            self.active, self.pos, self.vel_pred, self.omega_pred, self.nbr.start, self.nbr.count, self.nbr.j,
-            self.nbr.hist, self.nbr.rhist, self.dt, self.pair_rec], [self.force, self.torque]
+        return SPHERE_CONTACTS[(bool(record), bool(self._rolling), self._linear_pairs, self._cohesive)], [
+            self.radius, self.mass, self.inertia, self.material, len(self.scene.materials),
+            self.params.tables["sphere-sphere"], self.active, self.pos, self.vel_pred, self.omega_pred,
+            self.nbr.start, self.nbr.count, self.nbr.j, self.nbr.hist, self.nbr.rhist, self.dt, self.pair_rec,
+            self.params.touch], [self.force, self.torque]
 
     def _wall_launch(self, record: bool):
         """The sphere-wall kernel, a launch of its own: inside the pair kernel the wall loop slowed the pair loop
         by 30-40 % (settled beds of 1,000-8,000 spheres; ``tracdem.collide.spheres``)."""
-        return SPHERE_WALL_CONTACTS[(bool(record), self._linear_walls)], [
-            self.radius, self.mass, self.inertia, self.material, self.pw_params, self.walls, self.active, self.pos,
-            self.vel_pred, self.omega_pred, self.wall_hist, self.wall_rhist, self.wall_mask, self.wall_near,
-            self.dt, self.wall_rec], [self.force, self.torque]
+        return SPHERE_WALL_CONTACTS[(bool(record), self._linear_walls, self._cohesive)], [
+            self.radius, self.mass, self.inertia, self.material, len(self.scene.materials),
+            self.params.tables["sphere-wall"], self.walls, self.active, self.pos, self.vel_pred, self.omega_pred,
+            self.wall_hist, self.wall_rhist, self.wall_mask, self.wall_near, self.dt, self.wall_rec,
+            self.params.touch], [self.force, self.torque]
 
     def _force_launches(self, record: bool) -> list:
         """(key, make) of the contact launches of a step, in order: the contact kernel, and for spheres with walls

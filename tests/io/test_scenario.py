@@ -740,25 +740,43 @@ def test_shape_errors_name_the_field(old: str, new: str, field: str, words: str)
 
 
 @pytest.mark.parametrize("text, field, words", [
-    # a sphere group next to a polyhedron group
+    # a sphere group next to a polyhedron group: the polyhedron law does not serve sphere-polyhedron contacts
     (POLY.replace("[[walls]]", '[[particles]]\nmaterial = "grain"\nradius = 0.005\npositions = [[0, 0.1, 0]]\n\n'
-                               '[[walls]]'), "particles[1].shape", "both spheres and polyhedra"),
+                               '[[walls]]'), "contact.particle_particle.model",
+     "does not serve sphere-polyhedron contacts"),
     (POLY + '\n[[inlets]]\nlo = [0, 0.1, 0]\nhi = [0.1, 0.2, 0.1]\nrate = 10.0\ntotal = 5\nradius = 0.005\n'
-            'material = "grain"\n', "inlets[0]", "inserts spheres"),
+            'material = "grain"\n', "contact.particle_particle.model", "does not serve sphere-sphere"),
     (POLY.replace('model = "volume"\nk_n = 5e7\nk_t', 'k_n = 5e7\nk_t'), "contact.particle_particle.model",
      "'volume' or 'depth'"),
-    (POLY + '\n[[walls]]\ntype = "polygon"\nvertices = [[0, 0.05, 0], [0.1, 0.05, 0], [0.1, 0.05, 0.1]]\n',
-     "walls[1].type", "planes"),
     # a polyhedron law for spheres
     (BASE.replace("k_n = 5000.0\nrestitution = 0.5\nfriction_static",
                   'model = "volume"\nk_n = 5e7\nrestitution = 0.5\nfriction_static'),
-     "contact.particle_particle.model", "polyhedra"),
+     "contact.particle_particle.model", "sphere contacts take 'linear' or 'hertz'"),
     (BASE.replace("[[particles]]", '[[particles]]\nrandom_orientation = true'), "particles[0].random_orientation",
      "only available for polyhedra"),
 ])
-def test_spheres_and_polyhedra_do_not_mix(text: str, field: str, words: str):
+def test_each_pair_type_needs_a_law_that_serves_it(text: str, field: str, words: str):
     e = error_of(text)
     assert e.field == field and words in str(e), str(e)
+
+
+def test_mixed_scene_and_polygon_walls_for_polyhedra_load():
+    """Spheres and polyhedra mix when every pair type has a law that serves it; polyhedra meet polygon walls
+    (the loader and Scene.validate share one set of rules)."""
+    mixed = POLY.replace("[[walls]]", '[[particles]]\nmaterial = "grain"\nradius = 0.005\n'
+                                      'positions = [[0, 0.1, 0], [0.05, 0.1, 0]]\n\n'
+                                      '[[contact.pairs]]\nshapes = ["sphere", "sphere"]\nk_n = 5000.0\n\n'
+                                      '[[contact.pairs]]\nshapes = ["sphere", "polyhedron"]\nk_n = 5000.0\n\n'
+                                      '[[contact.pairs]]\nshapes = ["sphere", "wall"]\nk_n = 5000.0\n\n'
+                                      '[[walls]]')
+    scene = parse_scenario(mixed).scene
+    assert scene.has_spheres and scene.has_polyhedra
+    assert scene.contact_for("sphere-polyhedron", "grain", "grain")[1] == "contact.pairs[1]"
+    assert scene.contact_for("polyhedron-polyhedron", "grain", "grain")[1] == "contact.particle_particle"
+    e = error_of(mixed.replace('[[contact.pairs]]\nshapes = ["sphere", "wall"]\nk_n = 5000.0\n\n', ""))
+    assert e.field == "contact.particle_wall.model" and "sphere-wall" in str(e), str(e)
+    poly_polygon = POLY + '\n[[walls]]\ntype = "polygon"\nvertices = [[0, 0.05, 0], [0.1, 0.05, 0], [0.1, 0.05, 0.1]]\n'
+    assert len(parse_scenario(poly_polygon).scene.walls) == 2
 
 
 def test_polyhedron_laws_and_inertia_factor():
@@ -800,7 +818,18 @@ def test_reference_documents_every_key():
         assert heading in sections, heading
         missing = [k for k in model.model_fields if f"| `{k}` |" not in sections[heading]]
         assert not missing, f"{heading}: no row for {missing}"
-    assert set(s.ContactTables.model_fields) == {"particle_particle", "particle_wall"}
+    own = set(s.ContactPairSection.model_fields) - set(s.ContactSection.model_fields)
+    assert own == {"materials", "shapes"}
+    assert all(f"| `{k}` |" in sections["## `[[contact.pairs]]`"] for k in own)
+    assert set(s.ContactTables.model_fields) == {"particle_particle", "particle_wall", "pairs"}
+    # every cohesion law of the registry has its table, with a row per key
+    from tracdem.laws.registry import COHESION_LAWS
+
+    for law in COHESION_LAWS:
+        heading = f'### `cohesion = {{ model = "{law.name}" }}`'
+        assert heading in sections, heading
+        missing = [k for k in law.schema.model_fields if f"| `{k}` |" not in sections[heading]]
+        assert not missing, f"{heading}: no row for {missing}"
 
 
 def test_reference_examples_load():

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import warp as wp
 
-from tracdem.collide.spheres import ContactRecords, Walls, min_moment, pair_params, rolling_inertia, write_record
+from tracdem.collide.spheres import (ContactRecords, Walls, min_moment, pair_params, rolling_inertia, wall_params,
+                                     write_record)
+from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.params import MODEL_ENERGY, ContactParams
 from tracdem.laws.polyhedra import polyhedron_contact_law
@@ -72,7 +74,7 @@ def pair_kind(n_inside: int):
     return kind
 
 
-def _make_polyhedron_contacts(small_only: bool):
+def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool):
     n_vec = SMALL_SCRATCH_VEC3 if small_only else SCRATCH_VEC3
     n_real = SMALL_SCRATCH_REAL if small_only else SCRATCH_REAL
     small = 1 if small_only else 0
@@ -174,6 +176,8 @@ def _make_polyhedron_contacts(small_only: bool):
             a_ref = wp.min(ref_area[i], ref_area[j])
             f, m_roll, h, hr = polyhedron_contact_law(p, vol, area, n, v_rel, omega[j] - wi, pair_hist[k], pair_rhist[k],
                                                       mi * mj / (mi + mj), ri * rj / reach, i_eff, a_ref, dt)
+            if wp.static(cohesive_flag):
+                f = f - cohesion_attraction(p, area, vol / area) * n  # at the overlap centroid, with the rest
             pair_hist[k] = h
             if rolling == 1:
                 pair_rhist[k] = hr
@@ -197,7 +201,6 @@ def _make_polyhedron_contacts(small_only: bool):
                 n_in += vertices_inside(table, shape[j], si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
                 pair_kind_out[k] = wp.int8(pair_kind(n_in))
 
-        pwp = pw[mat_i]
         mask = wall_mask[i]
         near = wall_near[i]
         new_mask = int(0)
@@ -241,8 +244,11 @@ def _make_polyhedron_contacts(small_only: bool):
             arm_i = wp.quat_rotate(qi, c_b)
             v_rel = -(vi + wp.cross(wi, arm_i))
             a_ref = ref_area[i]
+            pwp = wall_params(pw, n_materials, mat_i, walls, w)
             f, m_roll, h, hr = polyhedron_contact_law(pwp, vol, area, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
                                                       mi, ri, ii, a_ref, dt)
+            if wp.static(cohesive_flag):
+                f = f - cohesion_attraction(pwp, area, vol / area) * n
             wall_hist[slot] = h
             wall_rhist[slot] = hr
             f_arm = f
@@ -280,6 +286,7 @@ def _make_polyhedron_contacts(small_only: bool):
     return polyhedron_contacts
 
 
-#: the compiled variants, keyed by "every shape of the table is small" (the smaller scratch, zeroed once per
-#: particle and reused over its pairs and walls)
-POLYHEDRON_CONTACTS = {small: _make_polyhedron_contacts(small) for small in (False, True)}
+#: the compiled variants, keyed by ("every shape of the table is small" (the smaller scratch, zeroed once per
+#: particle and reused over its pairs and walls), "a pair has a cohesion law")
+POLYHEDRON_CONTACTS = {(small, c): _make_polyhedron_contacts(small, c) for small in (False, True)
+                       for c in (False, True)}

@@ -33,6 +33,7 @@ import warp as wp
 
 from tracdem.collide.geometry import cap_volume, closest_point_polygon, lens_volume
 from tracdem.core.types import Quat, Real, Vec3
+from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.laws.params import ContactParams
 from tracdem.laws.spheres import linear_contact_law, sphere_contact_area, sphere_contact_law
 
@@ -51,6 +52,8 @@ class Walls:
     vstart: wp.array(dtype=wp.int32)
     vcount: wp.array(dtype=wp.int32)
     verts: wp.array(dtype=Vec3)
+    # the wall's material (-1: none, a rigid wall): its column of the particle-wall parameter tables
+    material: wp.array(dtype=wp.int32)
     # polyhedron scenes only (``tracdem.collide.polyhedra``): the solid prisms of the polygon walls, two per wall
     # (slot 2 w: behind the polygon, on -normal; 2 w + 1: in front), as shapes of the scene's ShapeTable with their
     # world poses; -1 for planes and in sphere scenes
@@ -90,6 +93,12 @@ def pair_params(pp: wp.array(dtype=ContactParams), p_same: ContactParams, n_mate
     if mat_j != mat_i:
         p = pp[mat_i * n_materials + mat_j]
     return p
+
+
+@wp.func
+def wall_params(pw: wp.array(dtype=ContactParams), n_materials: int, mat_i: int, walls: Walls, w: int):
+    """The contact parameters of a particle of material ``mat_i`` against wall w (``tracdem.laws.params``)."""
+    return pw[mat_i * (n_materials + 1) + walls.material[w] + 1]
 
 
 @wp.func
@@ -150,7 +159,7 @@ def near_walls(
     wall_near[i] = bits
 
 
-def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool):
+def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool, cohesive_flag: bool):
     @wp.kernel(module="unique")
     def sphere_contacts(
         # model
@@ -173,6 +182,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         pair_rhist: wp.array(dtype=Vec3),
         dt: Real,
         pair_rec: ContactRecords,
+        touch: Real,
         # accumulators
         force: wp.array(dtype=Vec3),
         torque: wp.array(dtype=Vec3),
@@ -199,7 +209,10 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
             rj = radius[j]
             dist2 = wp.length_sq(dx)
             reach = ri + rj
-            if dist2 >= reach * reach or dist2 == zero:
+            reach_t = reach
+            if wp.static(cohesive_flag):
+                reach_t = reach + touch  # a cohesive law may reach beyond contact
+            if dist2 >= reach_t * reach_t or dist2 == zero:
                 pair_hist[k] = Vec3(zero, zero, zero)
                 if wp.static(rolling_flag):
                     pair_rhist[k] = Vec3(zero, zero, zero)
@@ -230,8 +243,18 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
             else:
                 p = pair_params(pp, p_same, n_materials, mat_i, material[j])
                 i_eff = rolling_inertia(p, inertia, ii, j)
-                f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega[j] - wi, pair_hist[k], pair_rhist[k],
-                                                      mi * mj / (mi + mj), r_star, i_eff, dt)
+                f = Vec3(zero, zero, zero)
+                m_roll = Vec3(zero, zero, zero)
+                h = Vec3(zero, zero, zero)
+                hr = Vec3(zero, zero, zero)
+                if wp.static(cohesive_flag):
+                    if d > zero:  # within the touch distance, not yet overlapping: the attraction alone
+                        f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega[j] - wi, pair_hist[k],
+                                                              pair_rhist[k], mi * mj / (mi + mj), r_star, i_eff, dt)
+                    f = f - cohesion_attraction(p, sphere_contact_area(p, h_i, ri, d, r_star), d) * n
+                else:
+                    f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega[j] - wi, pair_hist[k], pair_rhist[k],
+                                                          mi * mj / (mi + mj), r_star, i_eff, dt)
                 pair_hist[k] = h
                 if wp.static(rolling_flag):
                     pair_rhist[k] = hr
@@ -249,7 +272,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
     return sphere_contacts
 
 
-def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
+def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_flag: bool):
     @wp.kernel(module="unique")
     def sphere_wall_contacts(
         # model
@@ -257,6 +280,7 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
         mass: wp.array(dtype=Real),
         inertia: wp.array(dtype=Vec3),
         material: wp.array(dtype=wp.int32),
+        n_materials: int,
         pw: wp.array(dtype=ContactParams),
         walls: Walls,
         # state
@@ -271,6 +295,7 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
         wall_near: wp.array(dtype=wp.int32),
         dt: Real,
         wall_rec: ContactRecords,
+        touch: Real,
         # accumulators
         force: wp.array(dtype=Vec3),
         torque: wp.array(dtype=Vec3),
@@ -292,7 +317,7 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
         ii = min_moment(inertia, i)
         f_i = Vec3(zero, zero, zero)
         t_i = Vec3(zero, zero, zero)
-        pwp = pw[material[i]]
+        mat_i = material[i]
         new_mask = int(0)
         todo = near | mask
         for w in range(walls.count):
@@ -306,7 +331,10 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
                 continue
             q, s, n = sphere_wall_geometry(walls, w, xi)
             d = ri - s
-            if d <= zero or wp.length_sq(n) == zero:
+            d_t = d
+            if wp.static(cohesive_flag):
+                d_t = d + touch  # a cohesive law may reach beyond contact
+            if d_t <= zero or wp.length_sq(n) == zero:
                 if (mask >> w) & 1 != 0:
                     wall_hist[slot] = Vec3(zero, zero, zero)
                     wall_rhist[slot] = Vec3(zero, zero, zero)
@@ -316,6 +344,7 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
             new_mask = new_mask | (1 << w)
             arm_i = q - xi
             v_rel = -(vi + wp.cross(wi, arm_i))
+            pwp = wall_params(pw, n_materials, mat_i, walls, w)
             if wp.static(linear_flag):
                 # linear wall contact set, no rolling resistance anywhere: no rolling part
                 f, h, fn_abs = linear_contact_law(pwp, d, n, v_rel, wall_hist[slot], mi, dt)
@@ -323,8 +352,18 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f)
             else:
-                f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot], mi,
-                                                      ri, ii, dt)
+                f = Vec3(zero, zero, zero)
+                m_roll = Vec3(zero, zero, zero)
+                h = Vec3(zero, zero, zero)
+                hr = Vec3(zero, zero, zero)
+                if wp.static(cohesive_flag):
+                    if d > zero:  # within the touch distance, not yet overlapping: the attraction alone
+                        f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot],
+                                                              wall_rhist[slot], mi, ri, ii, dt)
+                    f = f - cohesion_attraction(pwp, sphere_contact_area(pwp, s, ri, d, ri), d) * n
+                else:
+                    f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
+                                                          mi, ri, ii, dt)
                 wall_hist[slot] = h
                 wall_rhist[slot] = hr
                 f_i = f_i - f
@@ -344,9 +383,11 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool):
 #: the compiled pair variants, keyed by (record, rolling, linear): the hot path carries no record or rolling
 #: branches, and ``linear`` (one material, a linear particle-particle set, no rolling resistance anywhere) calls
 #: ``linear_contact_law`` with the one parameter set for every pair (about a fifth of the pair loop's cost)
-SPHERE_CONTACTS = {(r, o, lin): _make_sphere_contacts(r, o, lin) for r in (False, True) for o in (False, True)
-                   for lin in (False, True) if not (o and lin)}
+SPHERE_CONTACTS = {(r, o, lin, c): _make_sphere_contacts(r, o, lin, c) for r in (False, True)
+                   for o in (False, True) for lin in (False, True) for c in (False, True)
+                   if not (o and lin) and not (lin and c)}
 
 #: the compiled wall variants, keyed by (record, linear): ``linear`` (every particle-wall set linear, no rolling
 #: resistance anywhere) calls ``linear_contact_law`` and keeps no rolling history
-SPHERE_WALL_CONTACTS = {(r, lin): _make_sphere_wall_contacts(r, lin) for r in (False, True) for lin in (False, True)}
+SPHERE_WALL_CONTACTS = {(r, lin, c): _make_sphere_wall_contacts(r, lin, c) for r in (False, True)
+                        for lin in (False, True) for c in (False, True) if not (lin and c)}

@@ -39,31 +39,28 @@ HERTZ_LIMIT_FRACTION = 0.3
 
 
 def _min_mass(scene: Scene) -> float:
-    if scene.has_polyhedra:
-        dens = [scene.materials[int(m)].density for m in scene.particle_material]
-        vols = [scene.shapes[int(s)].volume for s in scene.particle_shape]
-        for inlet in scene.inlets:
-            dens.append(scene.materials[scene.material_index(inlet.material)].density)
-            vols.append(inlet.shape.volume)
-        return float(np.min(np.asarray(dens) * np.asarray(vols)))
+    """The lightest particle the run can hold (kg): spheres 4/3 pi r^3 rho, polyhedra V rho."""
     ms = []
     for k in range(scene.n_initial):
         rho = scene.materials[int(scene.particle_material[k])].density
-        ms.append(4.0 / 3.0 * math.pi * scene.radii[k] ** 3 * rho)
+        s = int(scene.particle_shape[k])
+        ms.append(rho * (scene.shapes[s].volume if s >= 0 else 4.0 / 3.0 * math.pi * scene.radii[k] ** 3))
     for inlet in scene.inlets:
         rho = scene.materials[scene.material_index(inlet.material)].density
-        ms.append(4.0 / 3.0 * math.pi * inlet.radius_range()[0] ** 3 * rho)
+        ms.append(rho * (inlet.shape.volume if inlet.shape is not None
+                         else 4.0 / 3.0 * math.pi * inlet.radius_range()[0] ** 3))
     return min(ms)
 
 
 def _linear_omega(model: ContactModel, m_star: float, scene: Scene | None = None) -> float:
-    k_n, k_t, rot = model.k_n, model.kt, 3.5
+    """The fastest angular frequency (rad/s) of a contact of this set, from its law's stiffest springs
+    (``Law.stiffness``)."""
+    k_n, k_t = model.law.stiffness(model, scene)
+    rot = 3.5  # a sphere: 1 + m R^2 / I
     if scene is not None and scene.has_polyhedra:
-        rot = max(1.0 + s.volume * s.bounding_radius**2 / float(np.min(s.inertia)) for s in scene.shapes)
-        rot = 1.0 + (rot - 1.0) / float(scene.inertia_factor)
-        if model.model in ("volume", "energy"):
-            a_max = max(float(np.max(s.face_areas())) for s in scene.shapes)
-            k_n, k_t = k_n * a_max, k_t * a_max
+        poly = max(1.0 + s.volume * s.bounding_radius**2 / float(np.min(s.inertia)) for s in scene.shapes)
+        poly = 1.0 + (poly - 1.0) / float(scene.inertia_factor)
+        rot = max(rot, poly) if scene.has_spheres else poly
     return max(math.sqrt(k_n / m_star), math.sqrt(rot * k_t / m_star))
 
 
@@ -78,16 +75,28 @@ def rayleigh_time(scene: Scene) -> float:
     return t
 
 
+def _contact_sets(scene: Scene) -> list[tuple[ContactModel, bool, str]]:
+    """Every distinct parameter set the scene's contacts use, whether it is a wall contact, and where it is."""
+    out, seen = [], set()
+    for ptype, a, b in scene.present_pairs():
+        model, where = scene.contact_for(ptype, a, b)
+        wall = ptype.endswith("-wall")
+        key = (id(model), wall)
+        if key not in seen:
+            seen.add(key)
+            out.append((model, wall, where))
+    return out
+
+
 def time_step_limits(scene: Scene) -> tuple[float, float, str]:
     """(auto dt, largest accepted dt, a sentence on where they come from), in s."""
     m_min = _min_mass(scene)
-    models = [(scene.particle_particle, m_min / 2.0, "particle-particle")]
-    if scene.walls and scene.particle_wall is not None:
-        models.append((scene.particle_wall, m_min, "particle-wall"))
     auto, limit, why = math.inf, math.inf, ""
-    for model, m_star, name in models:
-        if model.model != "hertz":
-            t_c = math.pi / _linear_omega(model, m_star, scene)
+    for model, wall, where in _contact_sets(scene):
+        name = where.replace("contact.", "").replace("particle_particle", "particle-particle").replace(
+            "particle_wall", "particle-wall")
+        if model.law.stiffness is not None:
+            t_c = math.pi / _linear_omega(model, m_min if wall else m_min / 2.0, scene)
             a, lim = t_c / AUTO_STEPS_PER_CONTACT, t_c / LIMIT_STEPS_PER_CONTACT
             text = f"{name} contact duration T_c = {t_c:.4g} s (auto T_c/100, limit T_c/8)"
         else:

@@ -34,8 +34,11 @@ Conventions (tested in ``tests/io/test_scenario.py``):
   from a generator seeded with ``(simulation.seed, a fixed stream tag, group index)``. A lattice of a shape uses
   the bounding radius ``r_b`` in place of ``r`` (``s >= 2 r_b``), so any orientation fits without overlap.
   A ``file`` shape's path is relative to the scenario file (to the working directory for text).
-  Spheres and polyhedra do not mix in one scenario yet; polyhedra need the "volume", "depth" or "energy" law and planes
-  (or boxes) as walls; the schema names the first entry that breaks these rules.
+- Contact parameters: ``[contact.particle_particle]`` and ``[contact.particle_wall]`` are the defaults;
+  ``[[contact.pairs]]`` entries name two materials and/or two body kinds ("sphere", "polyhedron", "wall") and
+  take precedence (``Scene.contact_for``: the most specific set whose law serves the pair type). Walls may have
+  a ``material``. Spheres and polyhedra mix freely; which laws serve which pair type comes from the law registry
+  (``tracdem.laws.registry``). The rules are ``Scene.validate``'s, with its fields mapped to the file's.
 """
 
 from __future__ import annotations
@@ -49,13 +52,16 @@ import types
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Optional, Union, get_args, get_origin
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic.fields import FieldInfo
 
 from tracdem.core.errors import ScenarioError
+from tracdem.core.schema import Section as _Section
+from tracdem.core.schema import Vec3, documented
+from tracdem.laws.registry import COHESION_LAWS, NORMAL
 from tracdem.scene.model import ContactModel, Inlet, Scene
 
 __all__ = [
@@ -100,17 +106,7 @@ class _FieldProblem(ValueError):
 
 
 # ---- schema -----------------------------------------------------------------------------------------------------
-def _f(default: Any = ..., *, unit: str, doc: str, **constraints) -> Any:
-    """A documented field: ``doc`` plus the SI unit in brackets ("-" for dimensionless)."""
-    return Field(default, description=f"{doc} [{unit}]", json_schema_extra={"unit": unit, "doc": doc},
-                 **constraints)
-
-
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+_f = documented
 
 
 def _number(v: Any) -> bool:
@@ -175,10 +171,24 @@ class MaterialSection(_Section):
     poisson_ratio: float | None = _f(None, unit="-", doc="Poisson's ratio nu (Hertz-Mindlin only)", gt=-1, lt=0.5)
 
 
+def _cohesion_type() -> Any:
+    """The ``cohesion = { model = ... }`` sub-table: a union over the registry's cohesion laws' schemas, told
+    apart by ``model``."""
+    schemas = tuple(law.schema for law in COHESION_LAWS)
+    if not schemas:
+        return None
+    if len(schemas) == 1:
+        return schemas[0]
+    return Annotated[Union[schemas], Field(discriminator="model")]
+
+
+_COHESION = _cohesion_type()
+
+
 class ContactSection(_Section):
     """``[contact.particle_particle]`` / ``[contact.particle_wall]``: the fields of ``ContactModel``."""
 
-    model: Literal["linear", "hertz", "volume", "depth", "energy"] = _f(
+    model: Literal[tuple(NORMAL)] = _f(  # type: ignore[valid-type]
         "linear", unit="-",
         doc="spheres: \"linear\" spring-dashpot (k_n, k_t) or \"hertz\" Hertz-Mindlin (materials' E, nu); "
             "polyhedra: \"volume\" (F_n = k_n V, k_n = k_v in N/m^3), \"depth\" (F_n = k_n V / A, N/m) or "
@@ -196,6 +206,9 @@ class ContactSection(_Section):
     tangential_damping: float = _f(0.5, unit="-", doc="c_t / c_n of the linear law", ge=0)
     area: Literal["geometric", "hertz"] = _f(
         "geometric", unit="-", doc="contact area: \"geometric\" (surface intersection) or \"hertz\" (a^2 = R* d)")
+    cohesion: Optional[_COHESION] = _f(  # type: ignore[valid-type]
+        None, unit="-", doc="a cohesion law and its parameters, e.g. { model = \"sjkr\", ... } (the cohesion "
+                            "laws' tables below); none by default")
 
     @model_validator(mode="after")
     def _consistent(self) -> "ContactSection":
@@ -226,15 +239,41 @@ class ContactSection(_Section):
             rolling_friction=self.rolling_friction,
             tangential_damping=self.tangential_damping,
             area=self.area,
+            cohesion=self.cohesion,
         )
 
 
-class ContactTables(_Section):
-    """``[contact]``: one parameter set for all particle-particle and one for all particle-wall contacts."""
+class ContactPairSection(ContactSection):
+    """``[[contact.pairs]]``: a parameter set (the keys of ``[contact.particle_particle]``) for the contacts of
+    two named materials and/or two body kinds, over the defaults (``Scene.contact_for`` gives the rule)."""
 
-    particle_particle: ContactSection = _f(unit="-", doc="parameters of every particle-particle contact")
+    materials: list[str] | None = _f(
+        None, unit="-", doc="two material names (a wall's material counts), e.g. [\"glass\", \"steel\"]; "
+                            "default: any", min_length=2, max_length=2)
+    shapes: list[Literal["sphere", "polyhedron", "wall"]] | None = _f(
+        None, unit="-", doc="two body kinds, e.g. [\"sphere\", \"polyhedron\"]; default: any", min_length=2,
+        max_length=2)
+
+    @model_validator(mode="after")
+    def _names_something(self) -> "ContactPairSection":
+        if self.materials is None and self.shapes is None:
+            raise _FieldProblem("materials", "name the materials or the shapes the set is for (the defaults "
+                                             "are [contact.particle_particle] and [contact.particle_wall])")
+        return self
+
+
+class ContactTables(_Section):
+    """``[contact]``: the default parameter set of particle-particle and of particle-wall contacts, and sets for
+    named material pairs or body kinds (``[[contact.pairs]]``)."""
+
+    particle_particle: ContactSection | None = _f(
+        None, unit="-", doc="default parameters of particle-particle contacts (required unless [[contact.pairs]] "
+                            "cover every pair the scene forms)")
     particle_wall: ContactSection | None = _f(
-        None, unit="-", doc="parameters of every particle-wall contact (required when there are walls)")
+        None, unit="-", doc="default parameters of particle-wall contacts (required when there are walls, unless "
+                            "[[contact.pairs]] cover them)")
+    pairs: list[ContactPairSection] = _f(
+        [], unit="-", doc="parameter sets for named material pairs and/or body kinds, over the defaults")
 
 
 class LatticeSection(_Section):
@@ -532,6 +571,11 @@ class ParticlesSection(_Section):
         return p, np.full(p.shape[0], float(self.radius))
 
 
+_WALL_MATERIAL = ("a material name: the wall's contacts take the parameters of that material pair "
+                  "([[contact.pairs]]; Hertz-Mindlin: its E and nu); default: none, a rigid wall with "
+                  "[contact.particle_wall]")
+
+
 class PlaneWall(_Section):
     """``type = "plane"``: an infinite rigid plane; particles live on the side ``normal`` points to."""
 
@@ -539,6 +583,7 @@ class PlaneWall(_Section):
     point: Vec3 = _f(unit="m", doc="a point of the plane")
     normal: Vec3 = _f(unit="-", doc="normal pointing into the particles' side (normalised on loading)")
     name: str = _f("", unit="-", doc="label in the results (default walls[k])")
+    material: str | None = _f(None, unit="-", doc=_WALL_MATERIAL)
 
     @model_validator(mode="after")
     def _nonzero(self) -> "PlaneWall":
@@ -553,6 +598,7 @@ class PolygonWall(_Section):
     type: Literal["polygon"] = _f(unit="-", doc="wall kind: \"polygon\"")
     vertices: list[Vec3] = _f(unit="m", doc="three or more vertices in order around the polygon", min_length=3)
     name: str = _f("", unit="-", doc="label in the results (default walls[k])")
+    material: str | None = _f(None, unit="-", doc=_WALL_MATERIAL)
 
 
 class BoxWall(_Section):
@@ -564,6 +610,7 @@ class BoxWall(_Section):
     open_top: bool = _f(True, unit="-", doc="leave out the plane at hi along the up axis")
     up: Literal["x", "y", "z"] = _f("y", unit="-", doc="axis of the open top")
     name: str = _f("box", unit="-", doc="label prefix of its planes in the results")
+    material: str | None = _f(None, unit="-", doc=_WALL_MATERIAL)
 
     @model_validator(mode="after")
     def _box(self) -> "BoxWall":
@@ -652,73 +699,20 @@ class ScenarioFile(_Section):
                 close = difflib.get_close_matches(p.shape, shapes, n=1, cutoff=0.6)
                 raise _FieldProblem(("particles", k, "shape"), f"unknown shape {p.shape!r} ({known})"
                                     + (f"; did you mean {close[0]!r}?" if close else ""))
-        self._kinds()
-        hertz = [key for key in ("particle_particle", "particle_wall")
-                 if getattr(self.contact, key) is not None and getattr(self.contact, key).model == "hertz"]
-        if hertz:
-            for k, m in enumerate(self.materials):
-                for key in ("youngs_modulus", "poisson_ratio"):
-                    if getattr(m, key) is None:
-                        raise _FieldProblem(("materials", k, key),
-                                            f"required by contact.{hertz[0]}.model = 'hertz'")
         if not self.particles and not any(i.total for i in self.inlets):
             raise _FieldProblem("particles", "the scenario has no particles and no inlet that inserts any")
-        if self.walls and self.contact.particle_wall is None:
-            raise _FieldProblem(("contact", "particle_wall"),
-                                "required value is missing (the scenario has walls)")
+        for k, w in enumerate(self.walls):
+            if w.material is not None and w.material not in names:
+                raise _FieldProblem(("walls", k, w.type, "material"),
+                                    f"unknown material {w.material!r}{_suggest(w.material, names)}")
+        for k, pair in enumerate(self.contact.pairs):
+            for m in pair.materials or []:
+                if m not in names:
+                    raise _FieldProblem(("contact", "pairs", k, "materials"),
+                                        f"unknown material {m!r}{_suggest(m, names)}")
         return self
 
-    def _kinds(self) -> None:
-        """Spheres and polyhedra do not mix yet (Scene.validate): name the first entry that breaks the rule."""
-        poly = [k for k, p in enumerate(self.particles) if p.shape is not None]
-        poly_inlets = [k for k, i in enumerate(self.inlets) if i.shape is not None]
-        if poly_inlets and not poly:
-            if self.particles or len(poly_inlets) < len(self.inlets):
-                bad = next((k for k, i in enumerate(self.inlets) if i.shape is None), None)
-                where = ("inlets", bad, "shape") if bad is not None else ("particles", 0, "shape")
-                raise _FieldProblem(where, f"inlets[{poly_inlets[0]}] inserts polyhedra; a scenario with both "
-                                           f"spheres and polyhedra is not supported yet")
-            for key in ("particle_particle", "particle_wall"):
-                c = getattr(self.contact, key)
-                if c is not None and c.model not in ("volume", "depth", "energy"):
-                    raise _FieldProblem(("contact", key, "model"),
-                                        f"polyhedra (inlets[{poly_inlets[0]}]) take 'volume' or 'depth', got {c.model!r}")
-            for k, w in enumerate(self.walls):
-                if isinstance(w, PolygonWall):
-                    raise _FieldProblem(("walls", k, "polygon", "type"),
-                                        "polyhedra meet planes (and boxes) only for now, not polygons")
-            return
-        if not poly:
-            for key in ("particle_particle", "particle_wall"):
-                c = getattr(self.contact, key)
-                if c is not None and c.model in ("volume", "depth", "energy"):
-                    raise _FieldProblem(("contact", key, "model"),
-                                        f"{c.model!r} is a law for polyhedra; the scenario has only spheres, "
-                                        f"which take 'linear' or 'hertz'")
-            return
-        first = f"particles[{poly[0]}].shape = {self.particles[poly[0]].shape!r}"
-        spheres = [k for k, p in enumerate(self.particles) if p.shape is None]
-        if spheres:
-            k = spheres[0]
-            raise _FieldProblem(("particles", k, "shape"),
-                                f"is missing: particles[{k}] are spheres but {first} makes polyhedra; a scenario "
-                                f"with both spheres and polyhedra is not supported yet")
-        sphere_inlets = [k for k, i in enumerate(self.inlets) if i.shape is None]
-        if sphere_inlets:
-            raise _FieldProblem(("inlets", sphere_inlets[0]), f"inlets[{sphere_inlets[0]}] inserts spheres, and "
-                                f"{first} makes polyhedra; a scenario with both is not supported yet")
-        for key in ("particle_particle", "particle_wall"):
-            c = getattr(self.contact, key)
-            if c is not None and c.model not in ("volume", "depth", "energy"):
-                raise _FieldProblem(("contact", key, "model"),
-                                    f"polyhedra ({first}) take 'volume' or 'depth', got {c.model!r}")
-        for k, w in enumerate(self.walls):
-            if isinstance(w, PolygonWall):
-                raise _FieldProblem(("walls", k, "polygon", "type"),
-                                    f"polyhedra ({first}) meet planes (and boxes) only for now, not polygons")
 
-
-# ---- lattice ----------------------------------------------------------------------------------------------------
 def lattice_counts(lo, hi, radius: float, spacing: float, jitter: float = 0.0) -> np.ndarray:
     """Spheres per axis of the lattice filling ``[lo, hi]`` (see the module docstring)."""
     room = np.asarray(hi, float) - np.asarray(lo, float) - 2.0 * radius - jitter * (spacing - 2.0 * radius)
@@ -913,6 +907,9 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
         if model is not None:
             with _scene_fields([], fallback=None):
                 scene.set_contact(which, model.to_model())
+    for k, pair in enumerate(data.contact.pairs):
+        with _scene_fields([], fallback=None):
+            scene.set_contact_pair(pair.to_model(), materials=pair.materials, shapes=pair.shapes)
     for k, p in enumerate(data.particles):
         if p.shape is not None:
             shape = shapes[p.shape]
@@ -932,11 +929,13 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
         with _scene_fields(rules, fallback=f"walls[{k}]"):
             if isinstance(w, PlaneWall):
                 n = np.asarray(w.normal, float)
-                scene.add_plane(w.point, (n / np.linalg.norm(n)).tolist(), name=w.name or f"walls[{k}]")
+                scene.add_plane(w.point, (n / np.linalg.norm(n)).tolist(), name=w.name or f"walls[{k}]",
+                                material=w.material)
             elif isinstance(w, PolygonWall):
-                scene.add_polygon(w.vertices, name=w.name or f"walls[{k}]")
+                scene.add_polygon(w.vertices, name=w.name or f"walls[{k}]", material=w.material)
             else:
-                scene.add_box(w.lo, w.hi, open_top=w.open_top, up="xyz".index(w.up), name=w.name)
+                scene.add_box(w.lo, w.hi, open_top=w.open_top, up="xyz".index(w.up), name=w.name,
+                              material=w.material)
     for k, i in enumerate(data.inlets):
         radius = tuple(i.radius) if isinstance(i.radius, list) else (i.radius if i.radius is not None else 0.0)
         shape = None

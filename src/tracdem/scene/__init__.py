@@ -2,6 +2,7 @@
 
 from tracdem.scene.model import (
     ContactModel,
+    ContactPair,
     Inlet,
     Material,
     Plane,
@@ -9,4 +10,4 @@ from tracdem.scene.model import (
     Scene,
 )
 
-__all__ = ["ContactModel", "Inlet", "Material", "Plane", "Polygon", "Scene"]
+__all__ = ["ContactModel", "ContactPair", "Inlet", "Material", "Plane", "Polygon", "Scene"]

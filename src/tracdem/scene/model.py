@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import Any, Literal, Sequence
 
 import numpy as np
 
@@ -63,20 +63,24 @@ class Material:
 
 @dataclass
 class ContactModel:
-    """One contact parameter set (used for all particle-particle, or all particle-wall contacts).
+    """One contact parameter set: the default of all particle-particle or all particle-wall contacts, or of the
+    pairs a ``ContactPair`` names.
 
-    model, for spheres: "linear" (spring-dashpot, k_n/k_t in N/m) or "hertz" (Hertz-Mindlin from the materials'
-    E and nu); for polyhedra: "volume" (the paper's overlap-volume law F_n = k_n V, k_n = k_v and k_t = k_t,v in
-    N/m^3, effective stiffnesses k_v A and k_t,v A), "depth" (F_n = k_n V / A, k_n and k_t in N/m) or "energy"
-    (after Feng 2021: force and torque from the potential W(V) = k_v V^2 / (2 A_ref), see tracdem.laws.polyhedra).
+    model: a normal law of ``tracdem.laws.registry`` (``laws_table()`` lists them): for spheres "linear"
+    (spring-dashpot, k_n/k_t in N/m) or "hertz" (Hertz-Mindlin from the materials' E and nu); for polyhedra
+    "volume" (the paper's overlap-volume law F_n = k_n V, k_n = k_v and k_t = k_t,v in N/m^3, effective
+    stiffnesses k_v A and k_t,v A), "depth" (F_n = k_n V / A, k_n and k_t in N/m) or "energy" (after Feng 2021:
+    force and torque from the potential W(V) = k_v V^2 / (2 A_ref), see tracdem.laws.polyhedra).
     restitution: e in (0, 1]; damping c_n = 2 zeta sqrt(k m*), zeta = -ln e / sqrt(pi^2 + ln^2 e).
     friction_static, friction_kinetic: Coulomb mu_s >= mu_k >= 0 (mu_k defaults to mu_s).
     rolling_friction: dimensionless mu_r of the constant directional rolling torque.
     tangential_damping: c_t / c_n for the linear law (LIGGGHTS' gammat = gamman / 2 is 0.5).
     area: "geometric" (circle where the sphere surfaces intersect) or "hertz" (a^2 = R* d).
+    cohesion: None, or a cohesion law of the registry with its parameters, as a mapping
+    (``{"model": "sjkr", "energy_density": 1e5}``) or that law's schema object; validated into the schema object.
     """
 
-    model: Literal["linear", "hertz", "volume", "depth", "energy"] = "linear"
+    model: str = "linear"
     k_n: float = 0.0
     k_t: float | None = None
     restitution: float = 1.0
@@ -85,14 +89,17 @@ class ContactModel:
     rolling_friction: float = 0.0
     tangential_damping: float = 0.5
     area: Literal["geometric", "hertz"] = "geometric"
+    cohesion: Any = None
 
     def validate(self, where: str) -> None:
-        if self.model not in ("linear", "hertz", "volume", "depth", "energy"):
-            raise ScenarioError(f"{where}.model",
-                                f"must be 'linear', 'hertz' (spheres), 'volume', 'depth' or 'energy' (polyhedra), got {self.model!r}")
+        from tracdem.laws.registry import COHESION, NORMAL
+
+        if self.model not in NORMAL:
+            names = ", ".join(repr(n) for n in NORMAL)
+            raise ScenarioError(f"{where}.model", f"must be one of {names}, got {self.model!r}")
         if self.area not in ("geometric", "hertz"):
             raise ScenarioError(f"{where}.area", f"must be 'geometric' or 'hertz', got {self.area!r}")
-        if self.model != "hertz":
+        if not self.law.needs_moduli:
             _positive(self.k_n, f"{where}.k_n")
             if self.k_t is not None:
                 _positive(self.k_t, f"{where}.k_t", allow_zero=True)
@@ -108,6 +115,35 @@ class ContactModel:
                                 f"must not exceed friction_static ({self.mu_s}), got {self.mu_k}")
         _positive(self.rolling_friction, f"{where}.rolling_friction", allow_zero=True)
         _positive(self.tangential_damping, f"{where}.tangential_damping", allow_zero=True)
+        if self.cohesion is not None:
+            c = self.cohesion
+            name = c.get("model") if isinstance(c, dict) else getattr(c, "model", None)
+            if name not in COHESION:
+                known = ", ".join(repr(n) for n in COHESION) or "none registered"
+                raise ScenarioError(f"{where}.cohesion.model", f"must be a cohesion law ({known}), got {name!r}")
+            if isinstance(c, dict):
+                from pydantic import ValidationError
+
+                try:
+                    self.cohesion = COHESION[name].schema.model_validate(c)
+                except ValidationError as err:
+                    first = err.errors()[0]
+                    key = ".".join(str(x) for x in first["loc"])
+                    raise ScenarioError(f"{where}.cohesion.{key}", first["msg"]) from None
+
+    @property
+    def law(self):
+        """The normal law (``tracdem.laws.base.Law``) of this set."""
+        from tracdem.laws.registry import NORMAL
+
+        return NORMAL[self.model]
+
+    @property
+    def cohesion_law(self):
+        """The cohesion law of this set, or None."""
+        from tracdem.laws.registry import COHESION
+
+        return None if self.cohesion is None else COHESION[self.cohesion.model]
 
     @property
     def mu_s(self) -> float:
@@ -120,13 +156,60 @@ class ContactModel:
 
     @property
     def kt(self) -> float:
-        return float(self.k_n if self.k_t is None else self.k_t) if self.model != "hertz" else 0.0
+        return float(self.k_n if self.k_t is None else self.k_t) if not self.law.needs_moduli else 0.0
 
     @property
     def zeta(self) -> float:
         """Damping ratio from the restitution coefficient (0 for e = 1)."""
         le = math.log(float(self.restitution))
         return -le / math.sqrt(math.pi**2 + le * le)
+
+
+#: the body kinds a ``ContactPair`` may name
+BODY_KINDS = ("sphere", "polyhedron", "wall")
+
+
+@dataclass
+class ContactPair:
+    """Contact parameters for the contacts between two materials and/or two body kinds.
+
+    materials: two material names (a wall's material counts: walls may have one), or None for any; shapes: two of
+    "sphere", "polyhedron", "wall", or None for any. A contact takes the most specific set that names it
+    (materials and shapes > materials > shapes > the defaults ``particle_particle`` / ``particle_wall``) among
+    those whose law serves its pair type (``tracdem.laws.registry``); see ``Scene.contact_for``.
+    """
+
+    model: ContactModel
+    materials: tuple[str, str] | None = None
+    shapes: tuple[str, str] | None = None
+
+    def validate(self, where: str, materials: list[str]) -> None:
+        if self.materials is None and self.shapes is None:
+            raise ScenarioError(f"{where}.materials", "name the materials or the shapes the set is for "
+                                "(the defaults are contact.particle_particle and contact.particle_wall)")
+        if self.materials is not None:
+            if len(self.materials) != 2:
+                raise ScenarioError(f"{where}.materials", f"expected two material names, got {self.materials!r}")
+            for m in self.materials:
+                if m not in materials:
+                    raise ScenarioError(f"{where}.materials", f"unknown material {m!r}; known: {materials}")
+        if self.shapes is not None:
+            if len(self.shapes) != 2 or any(k not in BODY_KINDS for k in self.shapes):
+                raise ScenarioError(f"{where}.shapes", f"expected two of {list(BODY_KINDS)}, got {self.shapes!r}")
+            if tuple(self.shapes) == ("wall", "wall"):
+                raise ScenarioError(f"{where}.shapes", "walls do not touch each other")
+        self.model.validate(f"{where}")
+
+    def key(self) -> tuple:
+        return (None if self.materials is None else tuple(sorted(self.materials)),
+                None if self.shapes is None else tuple(sorted(self.shapes)))
+
+
+def pair_type(kind_a: str, kind_b: str) -> str:
+    """The pair type (``tracdem.laws.base.PAIR_TYPES``) of two body kinds."""
+    order = {"sphere": 0, "polyhedron": 1, "wall": 2}
+    a, b = sorted((kind_a, kind_b), key=order.__getitem__)
+    return f"{a}-{b}"
 
 
 @dataclass
@@ -136,6 +219,7 @@ class Plane:
     point: Sequence[float]
     normal: Sequence[float]
     name: str = ""
+    material: str | None = None
 
     def validate(self, where: str) -> None:
         _vec3(self.point, f"{where}.point")
@@ -150,6 +234,7 @@ class Polygon:
 
     vertices: Sequence[Sequence[float]]
     name: str = ""
+    material: str | None = None
 
     def validate(self, where: str) -> None:
         v = np.asarray(self.vertices, dtype=np.float64)
@@ -242,6 +327,8 @@ class Scene:
     materials: list[Material] = field(default_factory=list)
     particle_particle: ContactModel | None = None
     particle_wall: ContactModel | None = None
+    #: parameter sets for named material pairs and/or body kinds (``ContactPair``), over the two defaults
+    contact_pairs: list = field(default_factory=list)
     walls: list[Plane | Polygon] = field(default_factory=list)
     inlets: list[Inlet] = field(default_factory=list)
     # initial particles, one row each
@@ -282,6 +369,20 @@ class Scene:
         model.validate(f"contact.{key}")
         setattr(self, key, model)
 
+    def set_contact_pair(self, model: ContactModel, *, materials: Sequence[str] | None = None,
+                         shapes: Sequence[str] | None = None) -> int:
+        """Parameters for the contacts between two materials (``("glass", "steel")``; a wall's material counts)
+        and/or two body kinds (``("sphere", "polyhedron")``, kinds "sphere", "polyhedron", "wall"), over the
+        defaults; see ``ContactPair`` for which set a contact takes. Returns the entry's index."""
+        pair = ContactPair(model, None if materials is None else tuple(materials),
+                           None if shapes is None else tuple(shapes))
+        where = f"contact.pairs[{len(self.contact_pairs)}]"
+        pair.validate(where, [m.name for m in self.materials])
+        for k, other in enumerate(self.contact_pairs):
+            if other.key() == pair.key():
+                raise ScenarioError(f"{where}.materials", f"names the same pairs as contact.pairs[{k}]")
+        self.contact_pairs.append(pair)
+        return len(self.contact_pairs) - 1
     def add_spheres(self, positions, radii, *, material: str, velocities=None, angular_velocities=None) -> np.ndarray:
         """Add spheres; ``positions`` (n, 3) m, ``radii`` scalar or (n,) m. Returns their particle ids."""
         p = np.atleast_2d(np.asarray(positions, dtype=np.float64))
@@ -338,19 +439,31 @@ class Scene:
         self.orientations[ids] = q / norm[:, None]
         return ids
 
-    def add_plane(self, point, normal, *, name: str = "") -> int:
-        wall = Plane(tuple(point), tuple(normal), name)
-        wall.validate(f"walls[{len(self.walls)}]")
+    def _wall_material(self, material: str | None, where: str) -> str | None:
+        if material is not None:
+            self.material_index(material, f"{where}.material")
+        return material
+
+    def add_plane(self, point, normal, *, name: str = "", material: str | None = None) -> int:
+        """An infinite plane; ``material`` (a material name, optional) selects its contact parameters by material
+        pair (``set_contact_pair``; with Hertz-Mindlin its E and nu enter E* and G*); without one the wall is
+        rigid and takes ``particle_wall``."""
+        where = f"walls[{len(self.walls)}]"
+        wall = Plane(tuple(point), tuple(normal), name, self._wall_material(material, where))
+        wall.validate(where)
         self.walls.append(wall)
         return len(self.walls) - 1
 
-    def add_polygon(self, vertices, *, name: str = "") -> int:
-        wall = Polygon([tuple(v) for v in vertices], name)
-        wall.validate(f"walls[{len(self.walls)}]")
+    def add_polygon(self, vertices, *, name: str = "", material: str | None = None) -> int:
+        """A finite convex polygon; ``material`` as for ``add_plane``."""
+        where = f"walls[{len(self.walls)}]"
+        wall = Polygon([tuple(v) for v in vertices], name, self._wall_material(material, where))
+        wall.validate(where)
         self.walls.append(wall)
         return len(self.walls) - 1
 
-    def add_box(self, lo, hi, *, open_top: bool = True, up: int = 1, name: str = "box") -> list[int]:
+    def add_box(self, lo, hi, *, open_top: bool = True, up: int = 1, name: str = "box",
+                material: str | None = None) -> list[int]:
         """A rectangular container of infinite planes with inward normals; ``up`` is the axis of the open top."""
         lo = _vec3(lo, f"{name}.lo")
         hi = _vec3(hi, f"{name}.hi")
@@ -363,7 +476,8 @@ class Scene:
                     continue
                 nrm = np.zeros(3)
                 nrm[axis] = 1.0 if side == 0 else -1.0
-                ids.append(self.add_plane(point, nrm, name=f"{name}.{'xyz'[axis]}{'-+'[side]}"))
+                ids.append(self.add_plane(point, nrm, name=f"{name}.{'xyz'[axis]}{'-+'[side]}",
+                                          material=material))
         return ids
 
     def add_inlet(self, inlet: Inlet) -> int:
@@ -394,39 +508,135 @@ class Scene:
         return min(r) if r else 0.0
 
     def validate(self) -> None:
-        """Check the whole scene; raises ScenarioError naming the field."""
+        """Check the whole scene; raises ScenarioError naming the field. Every contact the scene can form (each
+        material pair of each pair type present, ``present_pairs``) must find a parameter set whose law serves
+        it (``contact_for``), and a Hertz-Mindlin set needs E and nu of its materials."""
         if not self.materials:
             raise ScenarioError("materials", "at least one material is required")
-        g = _vec3(self.gravity, "gravity")
-        del g
+        _vec3(self.gravity, "gravity")
         if self.capacity == 0:
             raise ScenarioError("particles", "the scene has no particles and no inlet")
-        if self.particle_particle is None:
-            raise ScenarioError("contact.particle_particle", "missing contact parameters")
-        if self.walls and self.particle_wall is None:
-            raise ScenarioError("contact.particle_wall", "missing contact parameters (the scene has walls)")
-        needs_e = [c for c in (self.particle_particle, self.particle_wall) if c is not None and c.model == "hertz"]
-        if needs_e:
-            for k, m in enumerate(self.materials):
-                if m.youngs_modulus is None or m.poisson_ratio is None:
-                    raise ScenarioError(f"materials.{m.name}.youngs_modulus",
-                                        "the Hertz-Mindlin law needs youngs_modulus and poisson_ratio")
+        for key in ("particle_particle", "particle_wall"):
+            if getattr(self, key) is not None:
+                getattr(self, key).validate(f"contact.{key}")
+        names = [m.name for m in self.materials]
+        for k, cp in enumerate(self.contact_pairs):
+            cp.validate(f"contact.pairs[{k}]", names)
         for k, w in enumerate(self.walls):
             w.validate(f"walls[{k}]")
-        if self.has_polyhedra:
-            if np.any(self.particle_shape < 0) or any(i.shape is None for i in self.inlets):
-                raise ScenarioError("particles", "a scene with both spheres and polyhedra (or polyhedra and a sphere "
-                                    "inlet) is not supported yet")
-            for key, c in (("particle_particle", self.particle_particle), ("particle_wall", self.particle_wall)):
-                if c is not None and c.model not in ("volume", "depth", "energy"):
-                    raise ScenarioError(f"contact.{key}.model",
-                                        f"polyhedra take 'volume', 'depth' or 'energy', got {c.model!r}")
-            if not (self.inertia_factor > 0.0):
-                raise ScenarioError("inertia_factor", f"must be > 0, got {self.inertia_factor!r}")
-        else:
-            for key, c in (("particle_particle", self.particle_particle), ("particle_wall", self.particle_wall)):
-                if c is not None and c.model not in ("linear", "hertz"):  # volume, depth, energy: polyhedra
-                    raise ScenarioError(f"contact.{key}.model", f"spheres take 'linear' or 'hertz', got {c.model!r}")
+            if w.material is not None:
+                self.material_index(w.material, f"walls[{k}].material")
+        if self.has_polyhedra and not (self.inertia_factor > 0.0):
+            raise ScenarioError("inertia_factor", f"must be > 0, got {self.inertia_factor!r}")
+        from tracdem.laws.registry import laws_serving
+
+        for ptype, a, b in self.present_pairs():
+            found = self.contact_for(ptype, a, b)
+            if found is None:
+                self._no_parameters(ptype, a, b, laws_serving(ptype))
+            model, where = found
+            if model.law.needs_moduli:
+                for m in (a, b):
+                    if m is None:
+                        continue
+                    mat = self.materials[self.material_index(m)]
+                    if mat.youngs_modulus is None or mat.poisson_ratio is None:
+                        raise ScenarioError(f"materials.{m}.youngs_modulus",
+                                            f"the Hertz-Mindlin law ({where}) needs youngs_modulus and poisson_ratio")
+
+    def _no_parameters(self, ptype: str, a: str, b: str | None, laws: list[str]) -> None:
+        wall = ptype.endswith("-wall")
+        default = "particle_wall" if wall else "particle_particle"
+        other = (f"walls of material {b!r}" if b is not None else "walls without a material") if wall else repr(b)
+        given = getattr(self, default)
+        serves = " or ".join(repr(n) for n in laws)
+        if given is not None:
+            kinds = ptype.split("-")
+            raise ScenarioError(f"contact.{default}.model",
+                                f"{given.model!r} does not serve {ptype} contacts ({a!r} against {other}); "
+                                f"{kinds[0]} contacts take {serves}: add a [[contact.pairs]] entry with "
+                                f"shapes = {kinds} and one of those laws")
+        if wall:
+            raise ScenarioError("contact.particle_wall", f"missing contact parameters (the scene has walls): no set "
+                                f"for {ptype} contacts of {a!r} against {other}; add [contact.particle_wall]")
+        raise ScenarioError("contact.particle_particle", f"missing contact parameters: no set for {ptype} contacts "
+                            f"of {a!r} against {other}; add [contact.particle_particle] or a [[contact.pairs]] "
+                            f"entry with materials = [{a!r}, {b!r}] ({serves})")
+
+    def contact_for(self, ptype: str, mat_a: str, mat_b: str | None) -> tuple[ContactModel, str] | None:
+        """The parameter set of a contact of pair type ``ptype`` (``tracdem.laws.base.PAIR_TYPES``) between a
+        body of material ``mat_a`` and one of ``mat_b`` (for a wall: its material, None for a rigid wall without
+        one), with where it comes from (``contact.pairs[k]`` or the default), or None.
+
+        The rule: of the sets that name this contact (``ContactPair``: both materials and/or both body kinds) and
+        whose law serves ``ptype``, the most specific (materials and shapes, then materials, then shapes); else
+        the default (``particle_wall`` for wall contacts, ``particle_particle`` otherwise) if its law serves
+        ``ptype``."""
+        kinds = sorted(ptype.split("-"))
+        mats = sorted([mat_a, mat_b], key=str) if mat_b is not None else None
+        best, best_rank = None, -1
+        for k, cp in enumerate(self.contact_pairs):
+            if cp.materials is not None and (mats is None or sorted(cp.materials) != mats):
+                continue
+            if cp.shapes is not None and sorted(cp.shapes) != kinds:
+                continue
+            if not cp.model.law.serves(ptype):
+                continue
+            rank = 2 * (cp.materials is not None) + (cp.shapes is not None)
+            if rank > best_rank:
+                best, best_rank = (cp.model, f"contact.pairs[{k}]"), rank
+        if best is not None:
+            return best
+        key = "particle_wall" if ptype.endswith("-wall") else "particle_particle"
+        default = getattr(self, key)
+        if default is not None and default.law.serves(ptype):
+            return default, f"contact.{key}"
+        return None
+
+    def body_materials(self) -> dict[str, tuple[set, int]]:
+        """Per particle kind ("sphere", "polyhedron"): the material names present (initial particles and inlets)
+        and how many particles of that kind the run can hold."""
+        out = {"sphere": (set(), 0), "polyhedron": (set(), 0)}
+        for k in range(self.n_initial):
+            kind = "sphere" if self.particle_shape[k] < 0 else "polyhedron"
+            mats, n = out[kind]
+            mats.add(self.materials[int(self.particle_material[k])].name)
+            out[kind] = (mats, n + 1)
+        for inlet in self.inlets:
+            kind = "sphere" if inlet.shape is None else "polyhedron"
+            mats, n = out[kind]
+            if inlet.total:
+                mats.add(inlet.material)
+            out[kind] = (mats, n + int(inlet.total))
+        return out
+
+    def present_pairs(self) -> list[tuple[str, str, str | None]]:
+        """Every (pair type, material a, material b) the scene can form: particle pairs of the kinds and materials
+        present (a kind with one particle does not meet itself), and each particle material against each wall
+        material (None: a wall without a material)."""
+        bodies = self.body_materials()
+        out = []
+        kinds = [k for k in ("sphere", "polyhedron") if bodies[k][1] > 0]
+        for ia, ka in enumerate(kinds):
+            for kb in kinds[ia:]:
+                if ka == kb and bodies[ka][1] < 2:
+                    continue
+                ma, mb = sorted(bodies[ka][0]), sorted(bodies[kb][0])
+                for a in ma:
+                    for b in mb:
+                        if ka == kb and b < a:
+                            continue
+                        out.append((pair_type(ka, kb), a, b))
+        wall_mats = sorted({w.material for w in self.walls}, key=lambda m: (m is not None, m or ""))
+        for ka in kinds:
+            for a in sorted(bodies[ka][0]):
+                for b in wall_mats:
+                    out.append((pair_type(ka, "wall"), a, b))
+        return out
+
+    @property
+    def has_spheres(self) -> bool:
+        return bool(np.any(self.particle_shape < 0)) or any(i.shape is None and i.total for i in self.inlets)
 
     @property
     def has_polyhedra(self) -> bool:
