@@ -3,17 +3,17 @@
     python benchmarks/large_dt.py [--steps-per-contact 100,50,40,32] [--seeds 0,1,2,3,4] [--full] [--end T]
                                   [--out benchmarks/results/large-dt.json] [--work benchmarks/work/large-dt]
 
-The spec (paper-scenarios.md, section 1) lets the project "use a larger stable step where it shows the same
-result"; the paper gives no time step for the slide box. ``dt = "auto"`` is T_c / 100 of the stiffest possible
-contact (two faces pressed flat, with the tangential spring turning the cube; tracdem.integrate.timestep), chosen
-for the restitution of isolated impacts to 1-2 %; the explicit-step limit is T_c / 8. This study runs the case at
-dt = T_c / n for each n of ``--steps-per-contact`` and each seed of ``--seeds`` (the seed draws the inlet's
-positions and orientations, so seeds measure how much the result moves from one pouring to the next: the
-flow is chaotic, and contact-by-contact agreement cannot be asked of any two runs). By default the reduced
-(``--quick``) variant of ``tracdem reproduce large-network`` (300 cubes, schedule x 0.25, 1.25 s); ``--full``
-runs the scenario as it is (about 30-65 min per run on one core). ``--end T`` runs on to T s (the quick
-variant ends 0.25 s after its last insertion, still settling; ``--end 2.0`` gives it the full case's second of
-rest after the last insertion).
+The project may use a larger stable step than the paper's, or choose one where the paper states none, where it
+shows the same result (docs/reproduction.md, "The paper's scenarios"); the paper gives no time step for the slide
+box. ``dt = "auto"`` is T_c / 100 of the stiffest possible contact (two faces pressed flat, with the tangential
+spring turning the cube; tracdem.integrate.timestep), chosen for the restitution of isolated impacts to 1-2 %; the
+explicit-step limit is T_c / 8. This study runs the case at dt = T_c / n for each n of ``--steps-per-contact`` and
+each seed of ``--seeds`` (the seed draws the inlet's positions and orientations, so seeds measure how much the
+result moves from one pouring to the next: the flow is chaotic, and contact-by-contact agreement cannot be asked of
+any two runs). By default the reduced (``--quick``) variant of ``tracdem reproduce large-network`` (300 cubes,
+schedule x 0.25, 1.25 s); ``--full`` runs the scenario as it is (about 30-65 min per run on one core). ``--end T``
+runs on to T s (the quick variant ends 0.25 s after its last insertion, still settling; ``--end 2.0`` gives it the
+full case's second of rest after the last insertion).
 
 For each run, at the last frame: the claim measures of ``tracdem.reproduce.slidebox.check_large`` (Jaccard and
 Spearman of force against traction, distances of the top-10 % force and traction contacts from the bottom-right

@@ -6,12 +6,13 @@ walls), an input script of the identical case and runs it on one process; it ret
 breakdown (Pair, Neigh, Modify = walls + integration + gravity, ...), the neighbour list builds and the
 particle-particle contacts per particle at the last step (``compute contact/atom``, both partners counted).
 
-The case, as in shared/notes/warp-cpu-measurements.md: ``pair_style gran model hooke/stiffness tangential
-history``; walls ``fix wall/gran model hooke/stiffness tangential history primitive type 2 xplane/yplane/zplane``;
-``fix property/global`` per type pair: kn 5000, kt 2500, coefficientFriction 0.5, gamman = 2 zeta sqrt(k_n/m_eff)
-(LIGGGHTS multiplies it by m_eff: 803.85 particle-particle, m_eff = m/2; 568.41 particle-wall, m_eff = m, for
-e = 0.5), gammat = gamman / 2; ``fix nve/sphere``, ``timestep 1e-5``, ``neighbor 0.0014 bin``,
-``neigh_modify delay 0``. Type pair (2, 2) is never used (wall-wall); it gets the particle-wall values.
+The case, as in benchmarks/README.md, "Warp CPU measurements": ``pair_style gran model hooke/stiffness
+tangential history``; walls ``fix wall/gran model hooke/stiffness tangential history primitive type 2
+xplane/yplane/zplane``; ``fix property/global`` per type pair: kn 5000, kt 2500, coefficientFriction 0.5,
+gamman = 2 zeta sqrt(k_n/m_eff) (LIGGGHTS multiplies it by m_eff: 803.85 particle-particle, m_eff = m/2; 568.41
+particle-wall, m_eff = m, for e = 0.5), gammat = gamman / 2; ``fix nve/sphere``, ``timestep 1e-5``,
+``neighbor 0.0014 bin``, ``neigh_modify delay 0``. Type pair (2, 2) is never used (wall-wall); it gets the
+particle-wall values.
 
 Run as a script: ``python benchmarks/liggghts.py --sizes 1000 --steps 2000`` (uses the cached beds).
 """
