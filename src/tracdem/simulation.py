@@ -279,9 +279,10 @@ class Simulation:
         self._rolling = int(self.params.rolling)
         self._cohesive = bool(self.params.cohesive)
         # the sphere kernel's fast variant: every sphere pair of one linear set, no rolling resistance anywhere
-        self._linear_pairs = bool(not self._rolling and self.params.uniform_linear("sphere-sphere"))
-        # and of the sphere-wall kernel: linear wall contacts, no rolling resistance anywhere
-        self._linear_walls = bool(not self._rolling and self.params.linear_walls("sphere-wall"))
+        fast = not self._rolling and not self._cohesive
+        self._linear_pairs = bool(fast and self.params.uniform_linear("sphere-sphere"))
+        # and of the sphere-wall kernel: linear wall contacts, no rolling resistance or cohesion anywhere
+        self._linear_walls = bool(fast and self.params.linear_walls("sphere-wall"))
         self.step_count = 0
         self.use_step_graph = True  # plain steps replay one captured graph (``_step_graph``); False: launches
         self._needs_rebuild = True
