@@ -1,4 +1,7 @@
-"""Overlap evaluations per second on the CPU (one core): the batch kernel ``overlap_pairs_kernel``.
+"""Overlap evaluations per second on the CPU (one core): ``overlap_polyhedra_moment_scratch``, the routine of the
+contact kernel, through this benchmark's kernel ``pair_kernel`` (the scratch allocated as in
+``tracdem.collide.polyhedra``: once per thread, of the small layout when every shape of the table is small, as
+for the cube sets, else of the general one).
 
     python benchmarks/overlap_bench.py [--pairs 100000] [--repeats 7] [--seed 0]
                                        [--out benchmarks/results/overlap.json]
@@ -23,13 +26,14 @@ Pair sets (each ``--pairs`` pairs, poses in i's body frame: j's centroid ``rel_p
   simulation), so that the bounding-sphere test has its realistic share too (the contact kernel makes the same
   test before it calls the overlap routine).
 
-Timing: one ``wp.launch(overlap_pairs_kernel, dim=pairs, device="cpu")`` (Warp's CPU kernels run serially: one
-core), synchronised; ``--repeats`` launches (default 7). ns per pair = process time of the best launch / pairs:
-on this shared 2-vCPU machine a launch's wall time also counts waits for a core (CPU shares of 0.5 were seen at a
-load average of 3-4), and a busy sibling vCPU slows even its process time by up to 30-50 %, so the best launch
-is the kernel's own cost; the median in process time and the median wall time are reported beside it, with the
-CPU share (process time / wall time) and the load average. Each set's touching and non-touching pairs are also
-timed apart (ns per touching pair, ns per rejected pair; subsets tiled to at least 10,000 pairs).
+Timing: one ``wp.launch(pair_kernel(small), dim=pairs, device="cpu")``, one pair a thread, so the scratch is zeroed
+once per pair (Warp's CPU kernels run serially: one core), synchronised; ``--repeats`` launches (default 7). ns per
+pair = process time of the best launch / pairs: on this shared 2-vCPU machine a launch's wall time also counts
+waits for a core (CPU shares of 0.5 were seen at a load average of 3-4), and a busy sibling vCPU slows even its
+process time by up to 30-50 %, so the best launch is the kernel's own cost; the median in process time and the
+median wall time are reported beside it, with the CPU share (process time / wall time) and the load average. Each
+set's touching and non-touching pairs are also timed apart (ns per touching pair, ns per rejected pair; subsets
+tiled to at least 10,000 pairs).
 
 Share rejected early: the kernel returns no contact (V = 0) at one of three stages; the benchmark classifies
 every pair on the host (numpy, the same face tests as the kernel) to report what share stops where:
@@ -40,8 +44,8 @@ of each touching set is checked against an independent volume (scipy: half-space
 hulls, then its convex hull's volume).
 """
 
-from __future__ import annotations
-
+# (no ``from __future__ import annotations``: pair_kernel defines its kernel after its imports, inside the
+# function, and Warp needs the annotations as objects)
 import argparse
 import json
 import os
@@ -99,8 +103,54 @@ def random_directions(rng, m: int) -> np.ndarray:
     return u / np.linalg.norm(u, axis=1)[:, None]
 
 
+_KERNELS: dict = {}
+
+
+def pair_kernel(small: bool):
+    """``per`` consecutive pairs a thread on one scratch, allocated as the contact kernel allocates it (once per
+    thread; ``small``: every shape of the table is small), through ``overlap_polyhedra_moment_scratch``."""
+    if small in _KERNELS:
+        return _KERNELS[small]
+    import warp as wp
+
+    from tracdem.core.types import Quat, Real, Vec3
+    from tracdem.shapes.overlap import (
+        SCRATCH_REAL,
+        SCRATCH_VEC3,
+        SMALL_SCRATCH_REAL,
+        SMALL_SCRATCH_VEC3,
+        ShapeTable,
+        overlap_polyhedra_moment_scratch,
+        scratch_layout,
+    )
+
+    n_vec = SMALL_SCRATCH_VEC3 if small else SCRATCH_VEC3
+    n_real = SMALL_SCRATCH_REAL if small else SCRATCH_REAL
+    flag = 1 if small else 0
+
+    @wp.kernel(module="unique", module_options={"enable_backward": False, "max_unroll": 1})
+    def overlap_pairs(table: ShapeTable, shape_i: wp.array(dtype=wp.int32), shape_j: wp.array(dtype=wp.int32),
+                      rel_pos: wp.array(dtype=Vec3), rel_rot: wp.array(dtype=Quat), per: int,
+                      volume: wp.array(dtype=Real), centroid: wp.array(dtype=Vec3),
+                      vector_area: wp.array(dtype=Vec3)):
+        t = wp.tid()
+        vb = wp.zeros(shape=wp.static(n_vec), dtype=Vec3)
+        rb = wp.zeros(shape=wp.static(n_real), dtype=Real)
+        lay = scratch_layout(wp.static(flag))
+        for k in range(per):
+            q = t * per + k
+            v, c, s, g = overlap_polyhedra_moment_scratch(table, shape_i[q], shape_j[q], rel_pos[q], rel_rot[q],
+                                                          vb, rb, lay)
+            volume[q] = v
+            centroid[q] = c
+            vector_area[q] = s
+
+    _KERNELS[small] = overlap_pairs
+    return overlap_pairs
+
+
 class Batch:
-    """Device arrays for one launch of ``overlap_pairs_kernel`` over m pairs."""
+    """Device arrays for one launch of ``pair_kernel`` over m pairs."""
 
     def __init__(self, table, si: np.ndarray, sj: np.ndarray, pos: np.ndarray, quat: np.ndarray, per: int = 1):
         import warp as wp
@@ -108,10 +158,11 @@ class Batch:
         from tracdem.core.types import Quat, Real, Vec3
 
         self.m = len(si)
-        self.per = per  # > 1: overlap_pairs_small_scratch_kernel, per pairs a thread on one scratch
+        self.per = per  # pairs a thread on one scratch (1: the scratch zeroed for every pair)
         if self.m % per:
             raise ValueError(f"{self.m} pairs do not split into threads of {per}")
         self.table = table
+        self.small = bool(np.all(table.small.numpy() == 1))  # the small layout, as the simulation would choose
         self.si = wp.array(si.astype(np.int32), dtype=wp.int32, device="cpu")
         self.sj = wp.array(sj.astype(np.int32), dtype=wp.int32, device="cpu")
         self.pos = wp.array(pos, dtype=Vec3, device="cpu")
@@ -127,16 +178,9 @@ class Batch:
     def launch(self) -> None:
         import warp as wp
 
-        from tracdem.shapes.overlap import overlap_pairs_kernel, overlap_pairs_small_scratch_kernel
-
-        if self.per == 1:
-            wp.launch(overlap_pairs_kernel, dim=self.m, device="cpu",
-                      inputs=[self.table, self.si, self.sj, self.pos, self.quat],
-                      outputs=[self.vol, self.cen, self.svec])
-        else:
-            wp.launch(overlap_pairs_small_scratch_kernel, dim=self.m // self.per, device="cpu",
-                      inputs=[self.table, self.si, self.sj, self.pos, self.quat, self.per],
-                      outputs=[self.vol, self.cen, self.svec])
+        wp.launch(pair_kernel(self.small), dim=self.m // self.per, device="cpu",
+                  inputs=[self.table, self.si, self.sj, self.pos, self.quat, self.per],
+                  outputs=[self.vol, self.cen, self.svec])
         wp.synchronize_device("cpu")
 
     def volumes(self) -> np.ndarray:
@@ -316,7 +360,8 @@ def bed_pairs(path: Path, m: int, skin: float = 0.0):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="overlap_pairs_kernel on the CPU: ns per pair, share rejected early")
+    ap = argparse.ArgumentParser(description="overlap_polyhedra_moment_scratch on the CPU: ns per pair, share "
+                                             "rejected early")
     ap.add_argument("--pairs", type=int, default=100_000)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--seed", type=int, default=0)
@@ -345,7 +390,8 @@ def main(argv=None) -> int:
     r_cube = np.array([cube.bounding_radius])
     r_hull = np.array([h.bounding_radius for h in hulls])
     src = Path(overlap_mod.__file__).read_bytes()
-    report = {"benchmark": "overlap_pairs_kernel, CPU", "machine": sphere_run.machine_info("cpu"),
+    report = {"benchmark": "overlap_polyhedra_moment_scratch (pair_kernel), CPU",
+              "machine": sphere_run.machine_info("cpu"),
               "overlap_py_sha256": hashlib.sha256(src).hexdigest()[:16],
               "command": " ".join(["python"] + sys.argv),
               "case": {"pairs": m, "cube_side_m": SIDE, "hull_vertices": HULL_VERTICES, "hull_shapes": HULL_SHAPES,
@@ -353,12 +399,13 @@ def main(argv=None) -> int:
                        "delta_range_L": DELTA_RANGE, "bisections": BISECTIONS, "repeats": a.repeats,
                        "seed": a.seed, "precision": "float64"},
               "sets": []}
-    # compile and warm the kernel
+    # compile and warm the kernels (the small layout for the cubes, the general one for the hulls)
     t0 = time.perf_counter()
-    Batch(cube_table, np.zeros(1), np.zeros(1), np.zeros((1, 3)), np.array([[0, 0, 0, 1.0]])).launch()
+    for table in (cube_table, hull_table):
+        Batch(table, np.zeros(1), np.zeros(1), np.zeros((1, 3)), np.array([[0, 0, 0, 1.0]])).launch()
     report["kernel_load_s"] = time.perf_counter() - t0
-    log(f"overlap_pairs_kernel on the CPU, {m} pairs a set, best of {a.repeats} launches (process time) "
-        f"(kernel load {report['kernel_load_s']:.1f} s)")
+    log(f"overlap_polyhedra_moment_scratch on the CPU, {m} pairs a set, best of {a.repeats} launches "
+        f"(process time) (kernel load {report['kernel_load_s']:.1f} s)")
 
     # cubes
     zeros = np.zeros(m, np.int64)

@@ -26,9 +26,13 @@ def modules(include_polyhedra: bool) -> dict[str, object]:
     import tracdem.simulation as simulation
     from tracdem.collide import neighbors, polyhedra, spheres
     from tracdem.integrate import rigid
-    from tracdem.shapes import overlap
+    from tracdem.shapes import _overlap_kernel
 
     out: dict[str, object] = {}
+    # the overlap routines (tracdem.shapes.overlap holds functions only) in both scratch layouts, pair and wall,
+    # through the one-pair kernel of tracdem.shapes.polyhedron_overlap
+    for small in (False, True):
+        out[f"overlap(small={small})"] = _overlap_kernel(small).module
     for key, kernel in sorted(spheres.SPHERE_CONTACTS.items()):
         out[f"sphere_contacts{key}"] = kernel.module
     for key, kernel in sorted(spheres.SPHERE_WALL_CONTACTS.items()):
@@ -36,7 +40,7 @@ def modules(include_polyhedra: bool) -> dict[str, object]:
     if include_polyhedra:
         for key, kernel in sorted(polyhedra.POLYHEDRON_CONTACTS.items()):
             out[f"polyhedron_contacts(small={key})"] = kernel.module
-    for m in (spheres, neighbors, rigid, overlap, simulation):
+    for m in (spheres, neighbors, rigid, simulation):
         out[m.__name__] = m.__name__
     return out
 

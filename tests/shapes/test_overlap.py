@@ -24,16 +24,19 @@ from tracdem.shapes import ConvexPolyhedron, polyhedron_halfspace_overlap, polyh
 from tracdem.shapes.overlap import (
     SCRATCH_REAL,
     SCRATCH_VEC3,
+    SMALL_SCRATCH_REAL,
+    SMALL_SCRATCH_VEC3,
     ShapeTable,
-    overlap_halfspace_kernel,
-    overlap_pairs_kernel,
-    overlap_polyhedra_scratch,
-    overlap_polyhedron_halfspace_scratch,
+    overlap_polyhedra_moment_scratch,
+    overlap_polyhedron_halfspace_moment_scratch,
     pack_shapes,
+    scratch_layout,
 )
 
 N_PAIRS = 600
 TOL = 1e-9
+
+wp.set_module_options({"enable_backward": False, "max_unroll": 1})  # as tracdem.shapes.overlap: no adjoints
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -94,19 +97,115 @@ def random_shape(rng) -> ConvexPolyhedron:
     return ConvexPolyhedron.prism(int(rng.choice([3, 6])), 0.6 * s, s)
 
 
-def run_pairs(device, shapes, si, sj, pos, quat):
-    table = pack_shapes(shapes, device=device)
+# ---------------------------------------------------------------------------------------------------------------
+# the routines under test, as the contact kernel (tracdem.collide.polyhedra) calls them: the scratch allocated once
+# per thread (wp.zeros of a static size, scratch_layout(small)) and reused over the thread's pairs and walls
+
+
+def _scratch_kernel(small: bool):
+    """``per`` items a thread on one scratch of the small (``small``) or the general layout. Item q: the pair
+    (si[q], sj[q]) at (pos[q], rot[q]) when ``pairs == 1``, then shape si[q] against the half-space
+    ``plane_n[q] . x <= plane_d[q]`` when ``walls == 1``."""
+    n_vec = SMALL_SCRATCH_VEC3 if small else SCRATCH_VEC3
+    n_real = SMALL_SCRATCH_REAL if small else SCRATCH_REAL
+    flag = 1 if small else 0
+
+    @wp.kernel(name=f"overlap_scratch_{'small' if small else 'general'}")
+    def kernel(table: ShapeTable, si: wp.array(dtype=wp.int32), sj: wp.array(dtype=wp.int32),
+               pos: wp.array(dtype=Vec3), rot: wp.array(dtype=Quat), plane_n: wp.array(dtype=Vec3),
+               plane_d: wp.array(dtype=Real), per: int, pairs: int, walls: int, vol: wp.array(dtype=Real),
+               cen: wp.array(dtype=Vec3), svec: wp.array(dtype=Vec3), wall_vol: wp.array(dtype=Real),
+               wall_cen: wp.array(dtype=Vec3), wall_svec: wp.array(dtype=Vec3)):
+        t = wp.tid()
+        vb = wp.zeros(shape=wp.static(n_vec), dtype=Vec3)
+        rb = wp.zeros(shape=wp.static(n_real), dtype=Real)
+        lay = scratch_layout(wp.static(flag))
+        for k in range(per):
+            q = t * per + k
+            if pairs == 1:
+                v, c, s, _g = overlap_polyhedra_moment_scratch(table, si[q], sj[q], pos[q], rot[q], vb, rb, lay)
+                vol[q] = v
+                cen[q] = c
+                svec[q] = s
+            if walls == 1:
+                wv, wc, ws, _wg = overlap_polyhedron_halfspace_moment_scratch(table, si[q], plane_n[q], plane_d[q],
+                                                                              vb, rb, lay)
+                wall_vol[q] = wv
+                wall_cen[q] = wc
+                wall_svec[q] = ws
+
+    return kernel
+
+
+SCRATCH_KERNELS = {small: _scratch_kernel(small) for small in (False, True)}
+
+
+def launch_scratch(device, table, small: bool, si, sj=None, pos=None, quat=None, plane_n=None, plane_d=None,
+                   per: int = 1) -> dict:
+    """Run SCRATCH_KERNELS[small] over len(si) items (pairs where sj is given, walls where plane_n is given);
+    returns the outputs as numpy arrays ("vol", "cen", "svec", "wall_vol", "wall_cen", "wall_svec")."""
     n = len(si)
-    vol = wp.zeros(n, dtype=Real, device=device)
-    cen = wp.zeros(n, dtype=Vec3, device=device)
-    svec = wp.zeros(n, dtype=Vec3, device=device)
-    wp.launch(overlap_pairs_kernel, dim=n, device=device, inputs=[
-        table, wp.array(np.asarray(si, dtype=np.int32), dtype=wp.int32, device=device),
-        wp.array(np.asarray(sj, dtype=np.int32), dtype=wp.int32, device=device),
-        wp.array(np.asarray(pos, dtype=np.float64), dtype=Vec3, device=device),
-        wp.array(np.asarray(quat, dtype=np.float64), dtype=Quat, device=device),
-    ], outputs=[vol, cen, svec])
-    return vol.numpy(), cen.numpy(), svec.numpy()
+    assert n % per == 0
+
+    def arr(x, dtype, np_dtype, width=None):
+        if x is None:
+            x = np.zeros((n, width) if width else n, dtype=np_dtype)
+        return wp.array(np.asarray(x, dtype=np_dtype), dtype=dtype, device=device)
+
+    si_a = arr(si, wp.int32, np.int32)
+    sj_a = arr(sj, wp.int32, np.int32)
+    pos_a = arr(pos, Vec3, np.float64, 3)
+    quat_a = arr(quat if quat is not None else np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)), Quat, np.float64)
+    pn_a = arr(plane_n, Vec3, np.float64, 3)
+    pd_a = arr(plane_d, Real, np.float64)
+    outs = {key: wp.zeros(n, dtype=Real if key.endswith("vol") else Vec3, device=device)
+            for key in ("vol", "cen", "svec", "wall_vol", "wall_cen", "wall_svec")}
+    wp.launch(SCRATCH_KERNELS[small], dim=n // per, device=device, inputs=[
+        table, si_a, sj_a, pos_a, quat_a, pn_a, pd_a, per, int(sj is not None), int(plane_n is not None),
+    ], outputs=list(outs.values()))
+    return {k: v.numpy() for k, v in outs.items()}
+
+
+def small_table(device, shapes, table):
+    """The small shapes of ``shapes`` (packed in ``table``) in a table of their own (the small layout serves a
+    table whose shapes are all small, as in the simulation) and the index map (shape k of ``shapes`` -> its index
+    there, -1 if not small)."""
+    ids = np.flatnonzero(table.small.numpy() == 1)
+    remap = np.full(len(shapes), -1, dtype=np.int64)
+    remap[ids] = np.arange(len(ids))
+    return pack_shapes([shapes[k] for k in ids], device=device), remap
+
+
+def run_pairs(device, shapes, si, sj, pos, quat):
+    """V, centroid and S of each pair: a pair of small shapes with the small layout, the others with the general
+    layout (each on a table as the simulation would use it)."""
+    si, sj = np.asarray(si), np.asarray(sj)
+    pos, quat = np.asarray(pos, dtype=np.float64), np.asarray(quat, dtype=np.float64)
+    table = pack_shapes(shapes, device=device)
+    out = launch_scratch(device, table, False, si, sj, pos, quat)
+    vol, cen, svec = out["vol"], out["cen"], out["svec"]
+    t_small, remap = small_table(device, shapes, table)
+    both = (remap[si] >= 0) & (remap[sj] >= 0)
+    if both.any():
+        o2 = launch_scratch(device, t_small, True, remap[si[both]], remap[sj[both]], pos[both], quat[both])
+        vol[both], cen[both], svec[both] = o2["vol"], o2["cen"], o2["svec"]
+    return vol, cen, svec
+
+
+def run_walls(device, shapes, si, normals, offsets):
+    """V, centroid and S of shape si[k] against the half-space ``normals[k] . x <= offsets[k]`` (small shapes with
+    the small layout, as run_pairs)."""
+    si = np.asarray(si)
+    normals, offsets = np.asarray(normals, dtype=np.float64), np.asarray(offsets, dtype=np.float64)
+    table = pack_shapes(shapes, device=device)
+    out = launch_scratch(device, table, False, si, plane_n=normals, plane_d=offsets)
+    vol, cen, svec = out["wall_vol"], out["wall_cen"], out["wall_svec"]
+    t_small, remap = small_table(device, shapes, table)
+    sm = remap[si] >= 0
+    if sm.any():
+        o2 = launch_scratch(device, t_small, True, remap[si[sm]], plane_n=normals[sm], plane_d=offsets[sm])
+        vol[sm], cen[sm], svec[sm] = o2["wall_vol"], o2["wall_cen"], o2["wall_svec"]
+    return vol, cen, svec
 
 
 @pytest.fixture(scope="module")
@@ -333,15 +432,7 @@ def test_halfspace_random_against_scipy(device):
     normals = rng.normal(size=(n, 3))
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     offsets = np.array([rng.uniform(-1.0, 1.0) * s.bounding_radius for s in shapes])
-    table = pack_shapes(shapes, device=device)
-    vol = wp.zeros(n, dtype=Real, device=device)
-    cen = wp.zeros(n, dtype=Vec3, device=device)
-    svec = wp.zeros(n, dtype=Vec3, device=device)
-    wp.launch(overlap_halfspace_kernel, dim=n, device=device, inputs=[
-        table, wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=device),
-        wp.array(normals, dtype=Vec3, device=device), wp.array(offsets, dtype=Real, device=device),
-    ], outputs=[vol, cen, svec])
-    vol, cen, svec = vol.numpy(), cen.numpy(), svec.numpy()
+    vol, cen, svec = run_walls(device, shapes, np.arange(n), normals, offsets)
     touching = 0
     for k, s in enumerate(shapes):
         rv, rc, rs, rwall = reference_overlap(s.face_normals, s.face_offsets, normals[k:k + 1], offsets[k:k + 1])
@@ -359,52 +450,39 @@ def test_halfspace_random_against_scipy(device):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# the scratch variants: one scratch per thread, reused over several pairs (as a contact kernel would)
-
-_SV = wp.constant(SCRATCH_VEC3)
-_SR = wp.constant(SCRATCH_REAL)
+# one scratch per thread, reused over several pairs and walls (as the contact kernel does), in both layouts
 
 
-@wp.kernel
-def _pairs_per_thread(table: ShapeTable, si: wp.array(dtype=wp.int32), sj: wp.array(dtype=wp.int32),
-                      pos: wp.array(dtype=Vec3), rot: wp.array(dtype=Quat), per: int,
-                      plane_n: wp.array(dtype=Vec3), plane_d: wp.array(dtype=Real),
-                      vol: wp.array(dtype=Real), cen: wp.array(dtype=Vec3), svec: wp.array(dtype=Vec3),
-                      wall_vol: wp.array(dtype=Real)):
-    t = wp.tid()
-    vb = wp.zeros(shape=_SV, dtype=Vec3)
-    rb = wp.zeros(shape=_SR, dtype=Real)
-    for k in range(per):
-        q = t * per + k
-        v, c, s = overlap_polyhedra_scratch(table, si[q], sj[q], pos[q], rot[q], vb, rb)
-        vol[q] = v
-        cen[q] = c
-        svec[q] = s
-        wv, _wc, _ws = overlap_polyhedron_halfspace_scratch(table, si[q], plane_n[q], plane_d[q], vb, rb)
-        wall_vol[q] = wv
-
-
-def test_scratch_variants_agree(device, pairs):
+@pytest.mark.parametrize("small", [False, True], ids=["general", "small"])
+def test_scratch_variants_agree(device, pairs, small):
+    """8 pairs a thread, each followed by a wall, on one scratch: the same results as one pair a thread on the
+    general layout (bit for bit), and the walls as polyhedron_halfspace_overlap. The small layout runs the pairs
+    of two small shapes, on a table of the small shapes."""
     p = pairs
     n = 480
     per = 8
-    vol0, cen0, svec0 = run_pairs(device, p["shapes"], p["si"][:n], p["sj"][:n], p["pos"][:n], p["quat"][:n])
-    table = pack_shapes(p["shapes"], device=device)
+    si, sj, pos, quat = p["si"][:n], p["sj"][:n], p["pos"][:n], p["quat"][:n]
     rng = np.random.default_rng(1)
     normals = rng.normal(size=(n, 3))
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     offsets = rng.uniform(-0.8, 0.8, n)
-    arrs = {"vol": wp.zeros(n, dtype=Real, device=device), "cen": wp.zeros(n, dtype=Vec3, device=device),
-            "svec": wp.zeros(n, dtype=Vec3, device=device), "wall": wp.zeros(n, dtype=Real, device=device)}
-    wp.launch(_pairs_per_thread, dim=n // per, device=device, inputs=[
-        table, wp.array(p["si"][:n].astype(np.int32), dtype=wp.int32, device=device),
-        wp.array(p["sj"][:n].astype(np.int32), dtype=wp.int32, device=device),
-        wp.array(p["pos"][:n], dtype=Vec3, device=device), wp.array(p["quat"][:n], dtype=Quat, device=device), per,
-        wp.array(normals, dtype=Vec3, device=device), wp.array(offsets, dtype=Real, device=device),
-    ], outputs=[arrs["vol"], arrs["cen"], arrs["svec"], arrs["wall"]])
-    np.testing.assert_array_equal(arrs["vol"].numpy(), vol0)
-    np.testing.assert_array_equal(arrs["cen"].numpy(), cen0)
-    np.testing.assert_array_equal(arrs["svec"].numpy(), svec0)
+    full = pack_shapes(p["shapes"], device=device)
+    ref = launch_scratch(device, full, False, si, sj, pos, quat)
+    vol0, cen0, svec0 = ref["vol"], ref["cen"], ref["svec"]
+    if small:
+        table, remap = small_table(device, p["shapes"], full)
+        k = np.flatnonzero((remap[si] >= 0) & (remap[sj] >= 0))
+        k = k[:len(k) // per * per]
+        assert len(k) >= 100
+        sel_si, sel_sj = remap[si[k]], remap[sj[k]]
+    else:
+        table = full
+        k = np.arange(n)
+        sel_si, sel_sj = si, sj
+    out = launch_scratch(device, table, small, sel_si, sel_sj, pos[k], quat[k], normals[k], offsets[k], per=per)
+    np.testing.assert_array_equal(out["vol"], vol0[k])
+    np.testing.assert_array_equal(out["cen"], cen0[k])
+    np.testing.assert_array_equal(out["svec"], svec0[k])
     wall0 = np.array([polyhedron_halfspace_overlap(
-        p["shapes"][p["si"][q]].vertices, normals[q], offsets[q], device=device).volume for q in range(0, n, 40)])
-    np.testing.assert_allclose(arrs["wall"].numpy()[::40], wall0, rtol=1e-12, atol=1e-15)
+        p["shapes"][si[q]].vertices, normals[q], offsets[q], device=device).volume for q in k[::40]])
+    np.testing.assert_allclose(out["wall_vol"][::40], wall0, rtol=1e-12, atol=1e-15)

@@ -4,10 +4,10 @@ Same structure as ``tracdem.collide.spheres`` (one thread per particle i, its ha
 sums in registers, j's atomically). The geometry is ``tracdem.shapes.overlap``: computed in the body frame of i
 (``rel_pos = R_i^T (x_j - x_i)``, ``rel_rot = q_i^* q_j``) and rotated back; the contact point is the overlap
 centroid, the normal ``S / |S|`` (from i to j), the area ``|S|``, the depth ``V / A``. A plane wall is the solid
-half-space behind it (``overlap_polyhedron_halfspace``); a finite convex polygon is the solid right prism over it
+half-space behind it (``overlap_polyhedron_halfspace_moment_scratch``); a finite convex polygon is the solid right prism over it
 (depth 4 R_max, built once at set-up as a shape of the ShapeTable, ``simulation._wall_prisms``) on the side away
 from i's centroid (polygons are two-sided, as for spheres), and meets i through the pair routine
-``overlap_polyhedra``, so that a particle over the polygon's edge touches only the part inside the prism.
+``overlap_polyhedra_moment_scratch``, so that a particle over the polygon's edge touches only the part inside the prism.
 
 Contact kinds (written only on record steps): from the number of vertices of each body inside the other or
 within the contact's depth V / A of its surface (or of the wall's half-space): none -> edge-edge; one -> vertex-face; two -> edge-face; three or more ->

@@ -11,7 +11,7 @@ Frames: everything is computed in the body frame of i. The caller passes j's cen
 i (``rel_pos = R_i^T (x_j - x_i)``, ``rel_rot = q_i^* q_j``) and gets the centroid and S in i's frame.
 
 Algorithm (no hull is built per contact):
-1. bounding spheres: ``|rel_pos| >= R_i + R_j`` -> no contact (before any buffer is set up);
+1. bounding spheres: ``|rel_pos| >= R_i + R_j`` -> no contact (before the scratch is touched);
 2. j's vertices and face planes into i's frame, once;
 3. separating axes over the face normals of both bodies (the other body's vertices projected). A face plane
    that the other body does not pass by more than ``eps`` separates them: no contact. The axis of least
@@ -43,9 +43,25 @@ Limits: at most ``MAX_VERTS`` vertices and ``MAX_FACES`` faces per shape (checke
 clipped polygon holds at most ``MAX_POLY - 1`` vertices (in practice far fewer: a face's vertices plus one per
 cutting plane); beyond that the result is NaN, never a silent error.
 
-Scratch: the routines work in two stack arrays (``wp.zeros`` in the func, zeroed at each call). A kernel that
-evaluates many pairs per thread can allocate them once, ``wp.zeros(shape=SCRATCH_VEC3, dtype=Vec3)`` and
-``wp.zeros(shape=SCRATCH_REAL, dtype=Real)``, and call the ``*_scratch`` variants.
+API: one routine per kind of contact, both on caller-owned scratch:
+:func:`overlap_polyhedra_moment_scratch` (a pair) and :func:`overlap_polyhedron_halfspace_moment_scratch` (a
+shape against a wall half-space), each returning ``(V, centroid, S, G)`` (G: the moment of the vector area, for
+the torques of the energy-conserving law; a caller that needs no torque ignores it). This is the form the contact
+kernel (``tracdem.collide.polyhedra``) needs: one thread evaluates a particle's whole Verlet row and its walls, and
+zeroing the stack scratch is a visible part of a small pair's cost, so the scratch is allocated once per thread
+and reused over every call. It is the only form: the tests (``tests/shapes/test_overlap.py``), the benchmark
+(``benchmarks/overlap_bench.py``) and the Python helpers (``tracdem.shapes.polyhedron_overlap``,
+``polyhedron_halfspace_overlap``) call these routines through kernels that allocate the scratch as the contact
+kernel does, so what is checked and timed is the code the simulation runs, and there is no second path to keep
+in step. A kernel allocates, for ``small = 1`` when every shape of its table is small (``ShapeTable.small``) and
+0 otherwise::
+
+    vb = wp.zeros(shape=wp.static(SMALL_SCRATCH_VEC3 if small else SCRATCH_VEC3), dtype=Vec3)
+    rb = wp.zeros(shape=wp.static(SMALL_SCRATCH_REAL if small else SCRATCH_REAL), dtype=Real)
+    lay = scratch_layout(wp.static(small))
+
+and passes ``vb, rb, lay`` to every call. The content of the scratch on entry does not matter (each call writes
+what it reads), so calls of both routines can share one scratch in any order.
 """
 
 from __future__ import annotations
@@ -71,10 +87,6 @@ SCRATCH_VEC3 = MAX_VERTS + MAX_FACES + 2 * MAX_POLY
 SCRATCH_REAL = MAX_FACES + MAX_VERTS + MAX_POLY
 SMALL_SCRATCH_VEC3 = SMALL_VERTS + SMALL_FACES + 2 * SMALL_POLY
 SMALL_SCRATCH_REAL = SMALL_FACES + SMALL_VERTS + SMALL_POLY
-_SV = wp.constant(SCRATCH_VEC3)
-_SR = wp.constant(SCRATCH_REAL)
-_SVS = wp.constant(SMALL_SCRATCH_VEC3)
-_SRS = wp.constant(SMALL_SCRATCH_REAL)
 _MV = wp.constant(MAX_VERTS)
 _MF = wp.constant(MAX_FACES)
 _MPL = wp.constant(MAX_POLY)
@@ -112,12 +124,20 @@ def _layout(mv: int, mf: int, mp: int):
     lay.dr = mf + mv
     return lay
 
+
+@wp.func
+def scratch_layout(small: int):
+    """The scratch layout for ``small == 1`` (arrays of ``SMALL_SCRATCH_VEC3`` / ``SMALL_SCRATCH_REAL``, every
+    shape of the table small) or for the full size (``SCRATCH_VEC3`` / ``SCRATCH_REAL``)."""
+    if small == 1:
+        return _layout(_MVS, _MFS, _MPS)
+    return _layout(_MV, _MF, _MPL)
+
+
 __all__ = [
-    "MAX_FACES", "MAX_POLY", "MAX_VERTS", "SCRATCH_REAL", "SCRATCH_VEC3", "SMALL_SCRATCH_REAL", "SMALL_SCRATCH_VEC3",
-    "ShapeTable", "overlap_halfspace_kernel", "overlap_pairs_kernel", "overlap_polyhedra", "overlap_polyhedra_moment",
-    "overlap_polyhedra_moment_scratch", "overlap_polyhedra_scratch", "overlap_polyhedron_halfspace",
-    "overlap_polyhedron_halfspace_moment", "overlap_polyhedron_halfspace_moment_scratch",
-    "overlap_polyhedron_halfspace_scratch", "pack_shapes", "scratch_layout",
+    "MAX_FACES", "MAX_POLY", "MAX_VERTS", "SCRATCH_REAL", "SCRATCH_VEC3", "SMALL_SCRATCH_REAL",
+    "SMALL_SCRATCH_VEC3", "ShapeTable", "overlap_polyhedra_moment_scratch",
+    "overlap_polyhedron_halfspace_moment_scratch", "pack_shapes", "scratch_layout",
 ]
 
 
@@ -439,35 +459,45 @@ def _clip_face(vb: wp.array(dtype=Vec3), rb: wp.array(dtype=Real), lay: _Layout,
 
 
 @wp.func
-def _overlap_core(table: ShapeTable, si: int, sj: int, rel_pos: Vec3, rel_rot: Quat, vb: wp.array(dtype=Vec3),
-                  rb: wp.array(dtype=Real), lay: _Layout):
+def overlap_polyhedra_moment_scratch(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat,
+                                     vb: wp.array(dtype=Vec3), rb: wp.array(dtype=Real), lay: _Layout):
+    """Overlap of the convex shapes ``shape_i`` and ``shape_j`` of ``table``, in the body frame of i.
+
+    ``rel_pos``: j's centroid in i's frame (m); ``rel_rot``: j's orientation relative to i (``q_i^* q_j``);
+    ``vb``, ``rb``, ``lay``: the caller's scratch (module docstring, :func:`scratch_layout`). Returns
+    ``(volume m^3, centroid (i frame, m), S (i frame, m^2), G (i frame, m^3))``, all zero when they do not
+    overlap (a NaN volume if a clipped polygon outgrew the scratch). The contact area is ``|S|``, the normal
+    ``S / |S|`` (from i towards j). ``G = sum over the overlap's faces on i of A_f c_f x n_f`` (origin at i's
+    centroid) is the moment of the vector area, which gives the torques of a potential W(V):
+    ``M_i = -W'(V) G`` and ``M_j = W'(V) (G - rel_pos x S)`` about the centroids (``G_j = -G`` on a closed
+    surface). See the module docstring for the algorithm."""
     zero = Real(0.0)
     zv = Vec3(zero, zero, zero)
     big = Real(1.0e300)
-    ri = table.radius[si]
-    rj = table.radius[sj]
+    ri = table.radius[shape_i]
+    rj = table.radius[shape_j]
     if wp.length_sq(rel_pos) >= (ri + rj) * (ri + rj):
         return zero, zv, zv, zv
     eps = _EPS_REL * (ri + rj)
     jn = lay.jn
     pr = lay.pr
 
-    vi0 = table.vert_start[si]
-    nvi = table.vert_count[si]
-    vj0 = table.vert_start[sj]
-    nvj = table.vert_count[sj]
-    fi0 = table.face_start[si]
-    nfi = table.face_count[si]
-    fj0 = table.face_start[sj]
-    nfj = table.face_count[sj]
+    vi0 = table.vert_start[shape_i]
+    nvi = table.vert_count[shape_i]
+    vj0 = table.vert_start[shape_j]
+    nvj = table.vert_count[shape_j]
+    fi0 = table.face_start[shape_i]
+    nfi = table.face_count[shape_i]
+    fj0 = table.face_start[shape_j]
+    nfj = table.face_count[shape_j]
     verts = table.verts
     fnorm = table.face_normal
     foff = table.face_offset
     index_start = table.index_start
     index_count = table.index_count
     face_index = table.face_index
-    ini = table.inradius[si]
-    inj = table.inradius[sj]
+    ini = table.inradius[shape_i]
+    inj = table.inradius[shape_j]
 
     rot = wp.quat_to_matrix(rel_rot)
     for k in range(nvj):  # j's vertices in i's frame: vb[0 : nvj]
@@ -547,15 +577,15 @@ def _overlap_core(table: ShapeTable, si: int, sj: int, rel_pos: Vec3, rel_rot: Q
     if from_i == 1:
         for k in range(nvj):
             rb[pr + k] = wp.dot(m_ax, vb[k])
-        box_lo, box_hi = _cap_box(vb, 0, nvj, rb, pr, table.edge_a, table.edge_b, table.edge_start[sj],
-                                  table.edge_count[sj], Real(1.0), b_hi)
-        box_lo = wp.max(box_lo, table.box_lo[si])
-        box_hi = wp.min(box_hi, table.box_hi[si])
+        box_lo, box_hi = _cap_box(vb, 0, nvj, rb, pr, table.edge_a, table.edge_b, table.edge_start[shape_j],
+                                  table.edge_count[shape_j], Real(1.0), b_hi)
+        box_lo = wp.max(box_lo, table.box_lo[shape_i])
+        box_hi = wp.min(box_hi, table.box_hi[shape_i])
     else:
         for k in range(nvi):
             rb[pr + k] = wp.dot(m_ax, verts[vi0 + k])
-        box_lo, box_hi = _cap_box(verts, vi0, nvi, rb, pr, table.edge_a, table.edge_b, table.edge_start[si],
-                                  table.edge_count[si], Real(-1.0), a_lo)
+        box_lo, box_hi = _cap_box(verts, vi0, nvi, rb, pr, table.edge_a, table.edge_b, table.edge_start[shape_i],
+                                  table.edge_count[shape_i], Real(-1.0), a_lo)
         jlo = Vec3(big, big, big)
         jhi = Vec3(-big, -big, -big)
         for k in range(nvj):
@@ -670,83 +700,40 @@ def _overlap_core(table: ShapeTable, si: int, sj: int, rel_pos: Vec3, rel_rot: Q
     return vol, o + mom * (Real(0.25) / vol), s_vec, g_vec
 
 
-@wp.func
-def overlap_polyhedra_scratch(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat,
-                              vb: wp.array(dtype=Vec3), rb: wp.array(dtype=Real)):
-    """:func:`overlap_polyhedra` on caller-provided scratch arrays (``SCRATCH_VEC3`` Vec3, ``SCRATCH_REAL`` Real,
-    for example ``wp.zeros(shape=SCRATCH_VEC3, dtype=Vec3)`` made once per thread)."""
-    v, c, sv, g = _overlap_core(table, shape_i, shape_j, rel_pos, rel_rot, vb, rb, _layout(_MV, _MF, _MPL))
-    return v, c, sv
-
-
-@wp.func
-def _overlap_small(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat):
-    vb = wp.zeros(shape=_SVS, dtype=Vec3)
-    rb = wp.zeros(shape=_SRS, dtype=Real)
-    return _overlap_core(table, shape_i, shape_j, rel_pos, rel_rot, vb, rb, _layout(_MVS, _MFS, _MPS))
-
-
-@wp.func
-def _overlap_large(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat):
-    vb = wp.zeros(shape=_SV, dtype=Vec3)
-    rb = wp.zeros(shape=_SR, dtype=Real)
-    return _overlap_core(table, shape_i, shape_j, rel_pos, rel_rot, vb, rb, _layout(_MV, _MF, _MPL))
-
-
-@wp.func
-def overlap_polyhedra_moment(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat):
-    """:func:`overlap_polyhedra` plus ``G = sum over the overlap's faces on i of A_f c_f x n_f`` (i frame, origin
-    at i's centroid, m^3): the moment of the vector area, which gives the torques of a potential W(V):
-    ``M_i = -W'(V) G`` and ``M_j = W'(V) (G - rel_pos x S)`` about the centroids (``G_j = -G`` on a closed
-    surface). Returns ``(volume, centroid, S, G)``."""
-    zero = Real(0.0)
-    zv = Vec3(zero, zero, zero)
-    ri = table.radius[shape_i]
-    rj = table.radius[shape_j]
-    if wp.length_sq(rel_pos) >= (ri + rj) * (ri + rj):  # before any scratch is set up
-        return zero, zv, zv, zv
-    if table.small[shape_i] == 1 and table.small[shape_j] == 1:
-        return _overlap_small(table, shape_i, shape_j, rel_pos, rel_rot)
-    return _overlap_large(table, shape_i, shape_j, rel_pos, rel_rot)
-
-
-@wp.func
-def overlap_polyhedra(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat):
-    """Overlap of the convex shapes ``shape_i`` and ``shape_j`` of ``table``, in the body frame of i.
-
-    ``rel_pos``: j's centroid in i's frame (m); ``rel_rot``: j's orientation relative to i (``q_i^* q_j``).
-    Returns ``(volume m^3, centroid (i frame, m), S (i frame, m^2))``, all zero when they do not overlap. The
-    contact area is ``|S|``, the normal ``S / |S|`` (from i towards j). See the module docstring.
-    """
-    v, c, sv, g = overlap_polyhedra_moment(table, shape_i, shape_j, rel_pos, rel_rot)
-    return v, c, sv
-
 
 # ---------------------------------------------------------------------------------------------------------------
 # polyhedron - half-space (walls)
 
 
 @wp.func
-def _halfspace_core(table: ShapeTable, si: int, nw: Vec3, dw: Real, vb: wp.array(dtype=Vec3),
-                    rb: wp.array(dtype=Real), lay: _Layout):
+def overlap_polyhedron_halfspace_moment_scratch(table: ShapeTable, shape_i: int, plane_normal: Vec3,
+                                                plane_offset: Real, vb: wp.array(dtype=Vec3),
+                                                rb: wp.array(dtype=Real), lay: _Layout):
+    """Overlap of shape ``shape_i`` with the solid half-space ``plane_normal . x <= plane_offset`` (i's frame).
+
+    ``plane_normal``: the wall's unit normal, out of the solid (into the particles' side); ``vb``, ``rb``,
+    ``lay``: the caller's scratch, as for :func:`overlap_polyhedra_moment_scratch`. Returns
+    ``(volume, centroid, S, G)`` in i's frame (G as there). S sums i's faces inside the wall, so ``S = -A n``
+    with A the area of i's section by the plane, and the normal ``S / |S|`` points from i into the wall.
+    """
     zero = Real(0.0)
     zv = Vec3(zero, zero, zero)
-    ri = table.radius[si]
-    if dw <= -ri:  # the centre is at least R_i above the plane
+    ri = table.radius[shape_i]
+    if plane_offset <= -ri:  # the centre is at least R_i above the plane
         return zero, zv, zv, zv
     eps = _EPS_REL * ri
-    vi0 = table.vert_start[si]
-    nvi = table.vert_count[si]
-    fi0 = table.face_start[si]
-    nfi = table.face_count[si]
+    vi0 = table.vert_start[shape_i]
+    nvi = table.vert_count[shape_i]
+    fi0 = table.face_start[shape_i]
+    nfi = table.face_count[shape_i]
     lo = Real(1.0e300)
     for k in range(nvi):
-        p = wp.dot(nw, table.verts[vi0 + k]) - dw
+        p = wp.dot(plane_normal, table.verts[vi0 + k]) - plane_offset
         rb[lay.pr + k] = p
         lo = wp.min(lo, p)
     if lo >= -eps:
         return zero, zv, zv, zv
-    o = dw * nw  # on the wall plane: the wall's own face of P adds nothing to the sums
+    o = plane_offset * plane_normal  # on the wall plane: the wall's own face of P adds nothing to the sums
     vol = zero
     mom = zv
     s_vec = zv
@@ -766,8 +753,8 @@ def _halfspace_core(table: ShapeTable, si: int, nw: Vec3, dw: Real, vb: wp.array
             src = lay.p0
             c = cnt
             # a face on the wall's surface (same normal) is a face of P on i: kept whole, never cut by rounding
-            if wp.dot(nf, nw) < Real(1.0) - Real(1.0e-12) or wp.abs(df - dw) > eps:
-                src, c = _clip_step(vb, rb, lay, lay.p0, cnt, nw, dw)
+            if wp.dot(nf, plane_normal) < Real(1.0) - Real(1.0e-12) or wp.abs(df - plane_offset) > eps:
+                src, c = _clip_step(vb, rb, lay, lay.p0, cnt, plane_normal, plane_offset)
             if c < 0:
                 bad = 1
             if c >= 3:
@@ -783,145 +770,3 @@ def _halfspace_core(table: ShapeTable, si: int, nw: Vec3, dw: Real, vb: wp.array
     if vol <= eps * ri * ri:
         return zero, zv, zv, zv
     return vol, o + mom * (Real(0.25) / vol), s_vec, g_vec
-
-
-@wp.func
-def overlap_polyhedron_halfspace_scratch(table: ShapeTable, shape_i: int, plane_normal: Vec3, plane_offset: Real,
-                                         vb: wp.array(dtype=Vec3), rb: wp.array(dtype=Real)):
-    """:func:`overlap_polyhedron_halfspace` on caller-provided scratch arrays."""
-    v, c, sv, g = _halfspace_core(table, shape_i, plane_normal, plane_offset, vb, rb, _layout(_MV, _MF, _MPL))
-    return v, c, sv
-
-
-@wp.func
-def _halfspace_small(table: ShapeTable, shape_i: int, plane_normal: Vec3, plane_offset: Real):
-    vb = wp.zeros(shape=_SVS, dtype=Vec3)
-    rb = wp.zeros(shape=_SRS, dtype=Real)
-    return _halfspace_core(table, shape_i, plane_normal, plane_offset, vb, rb, _layout(_MVS, _MFS, _MPS))
-
-
-@wp.func
-def _halfspace_large(table: ShapeTable, shape_i: int, plane_normal: Vec3, plane_offset: Real):
-    vb = wp.zeros(shape=_SV, dtype=Vec3)
-    rb = wp.zeros(shape=_SR, dtype=Real)
-    return _halfspace_core(table, shape_i, plane_normal, plane_offset, vb, rb, _layout(_MV, _MF, _MPL))
-
-
-@wp.func
-def overlap_polyhedron_halfspace_moment(table: ShapeTable, shape_i: int, plane_normal: Vec3, plane_offset: Real):
-    """:func:`overlap_polyhedron_halfspace` plus G (see :func:`overlap_polyhedra_moment`): ``(V, centroid, S, G)``."""
-    zero = Real(0.0)
-    zv = Vec3(zero, zero, zero)
-    if plane_offset <= -table.radius[shape_i]:  # before any scratch is set up
-        return zero, zv, zv, zv
-    if table.small[shape_i] == 1:
-        return _halfspace_small(table, shape_i, plane_normal, plane_offset)
-    return _halfspace_large(table, shape_i, plane_normal, plane_offset)
-
-
-@wp.func
-def overlap_polyhedron_halfspace(table: ShapeTable, shape_i: int, plane_normal: Vec3, plane_offset: Real):
-    """Overlap of shape ``shape_i`` with the solid half-space ``plane_normal . x <= plane_offset`` (i's frame).
-
-    ``plane_normal``: the wall's unit normal, out of the solid (into the particles' side). Returns
-    ``(volume, centroid, S)`` in i's frame. S sums i's faces inside the wall, so ``S = -A n`` with A the area of
-    i's section by the plane, and the normal ``S / |S|`` points from i into the wall.
-    """
-    v, c, sv, g = overlap_polyhedron_halfspace_moment(table, shape_i, plane_normal, plane_offset)
-    return v, c, sv
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# caller-owned scratch with the moment G (the contact kernel: one scratch per particle, reused over its pairs and
-# walls, so that the zeroing of the stack arrays is paid once per particle, not once per pair)
-
-
-@wp.func
-def scratch_layout(small: int):
-    """The scratch layout for ``small == 1`` (arrays of ``SMALL_SCRATCH_VEC3`` / ``SMALL_SCRATCH_REAL``, every shape
-    of the table small) or for the full size (``SCRATCH_VEC3`` / ``SCRATCH_REAL``)."""
-    if small == 1:
-        return _layout(_MVS, _MFS, _MPS)
-    return _layout(_MV, _MF, _MPL)
-
-
-@wp.func
-def overlap_polyhedra_moment_scratch(table: ShapeTable, shape_i: int, shape_j: int, rel_pos: Vec3, rel_rot: Quat,
-                                     vb: wp.array(dtype=Vec3), rb: wp.array(dtype=Real), lay: _Layout):
-    """:func:`overlap_polyhedra_moment` on caller-provided scratch of layout ``lay`` (:func:`scratch_layout`)."""
-    return _overlap_core(table, shape_i, shape_j, rel_pos, rel_rot, vb, rb, lay)
-
-
-@wp.func
-def overlap_polyhedron_halfspace_moment_scratch(table: ShapeTable, shape_i: int, plane_normal: Vec3,
-                                                plane_offset: Real, vb: wp.array(dtype=Vec3),
-                                                rb: wp.array(dtype=Real), lay: _Layout):
-    """:func:`overlap_polyhedron_halfspace_moment` on caller-provided scratch of layout ``lay``."""
-    return _halfspace_core(table, shape_i, plane_normal, plane_offset, vb, rb, lay)
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# batch kernels (Python API, tests, benchmarks)
-
-
-@wp.kernel
-def overlap_pairs_kernel(
-    table: ShapeTable,
-    shape_i: wp.array(dtype=wp.int32),
-    shape_j: wp.array(dtype=wp.int32),
-    rel_pos: wp.array(dtype=Vec3),
-    rel_rot: wp.array(dtype=Quat),
-    volume: wp.array(dtype=Real),
-    centroid: wp.array(dtype=Vec3),
-    vector_area: wp.array(dtype=Vec3),
-):
-    """One pair per thread: ``overlap_polyhedra`` of (shape_i[t], shape_j[t]) at (rel_pos[t], rel_rot[t])."""
-    t = wp.tid()
-    v, c, s = overlap_polyhedra(table, shape_i[t], shape_j[t], rel_pos[t], rel_rot[t])
-    volume[t] = v
-    centroid[t] = c
-    vector_area[t] = s
-
-
-@wp.kernel
-def overlap_pairs_small_scratch_kernel(
-    table: ShapeTable,
-    shape_i: wp.array(dtype=wp.int32),
-    shape_j: wp.array(dtype=wp.int32),
-    rel_pos: wp.array(dtype=Vec3),
-    rel_rot: wp.array(dtype=Quat),
-    per: int,
-    volume: wp.array(dtype=Real),
-    centroid: wp.array(dtype=Vec3),
-    vector_area: wp.array(dtype=Vec3),
-):
-    """``per`` consecutive pairs per thread on one small scratch, as the contact kernel evaluates a particle's pairs
-    (every shape of ``table`` must be small; benchmarks)."""
-    t = wp.tid()
-    vb = wp.zeros(shape=_SVS, dtype=Vec3)
-    rb = wp.zeros(shape=_SRS, dtype=Real)
-    lay = _layout(_MVS, _MFS, _MPS)
-    for k in range(per):
-        q = t * per + k
-        v, c, s, g = _overlap_core(table, shape_i[q], shape_j[q], rel_pos[q], rel_rot[q], vb, rb, lay)
-        volume[q] = v
-        centroid[q] = c
-        vector_area[q] = s
-
-
-@wp.kernel
-def overlap_halfspace_kernel(
-    table: ShapeTable,
-    shape_i: wp.array(dtype=wp.int32),
-    plane_normal: wp.array(dtype=Vec3),
-    plane_offset: wp.array(dtype=Real),
-    volume: wp.array(dtype=Real),
-    centroid: wp.array(dtype=Vec3),
-    vector_area: wp.array(dtype=Vec3),
-):
-    """One shape per thread against the half-space ``plane_normal[t] . x <= plane_offset[t]`` (i's frame)."""
-    t = wp.tid()
-    v, c, s = overlap_polyhedron_halfspace(table, shape_i[t], plane_normal[t], plane_offset[t])
-    volume[t] = v
-    centroid[t] = c
-    vector_area[t] = s
