@@ -22,6 +22,7 @@ _MODULES = (
     "volume",
     "depth",
     "energy",
+    "sjkr",
 )
 
 LAWS: tuple[Law, ...] = tuple(import_module(f"tracdem.laws.{name}").LAW for name in _MODULES)
