@@ -21,7 +21,10 @@ Everything returned acts on j.
   friction and rolling act at the overlap centroid as in the volume law. The law returns the total force; the
   kernel applies the conservative part ``W' S`` with the torques above and the rest at the centroid.
 Rolling resistance and Coulomb friction as for spheres (``tracdem.laws.friction``), with ``R_eff`` the reduced
-bounding radius.
+bounding radius: both see the compressive normal force ``F_n+ = max(F_n, 0)`` only (the unclamped damping makes
+``F_n`` attractive at the end of a contact, which presses nothing together and so carries no friction), and while
+sliding the stored tangential displacement is the spring part alone, ``xi = -F_t / k_t`` (the damper's share stored
+as well would come back from the spring at the next step's stiffness).
 """
 
 from __future__ import annotations
@@ -77,7 +80,7 @@ def polyhedron_contact_law(
         c_n = Real(2.0) * p.zeta * wp.sqrt(k_eff * m_eff)
         c_t = p.damp_t * c_n
     f_n = f_el - c_n * v_n
-    fn_abs = wp.abs(f_n)
-    xi, f_t = tangential_slider(p, fn_abs, v_rel - v_n * n, n, xi_old, k_t, c_t, dt)
-    torque, spring = rolling_resistance(p, fn_abs, w_rel, n, mr_old, k_eff, r_eff, i_eff, dt)
+    fn_pos = wp.max(f_n, Real(0.0))
+    xi, f_t = tangential_slider(p, fn_pos, v_rel - v_n * n, n, xi_old, k_t, c_t, dt)
+    torque, spring = rolling_resistance(p, fn_pos, w_rel, n, mr_old, k_eff, r_eff, i_eff, dt)
     return f_n * n + f_t, torque, xi, spring
