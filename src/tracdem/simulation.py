@@ -317,16 +317,21 @@ class Simulation:
         mass = 4.0 / 3.0 * math.pi * radius**3 * density
         inertia = np.repeat((0.4 * mass * radius**2)[:, None], 3, axis=1)
         self.polyhedra = sc.has_polyhedra
+        # spheres and polyhedra in one scene: the polyhedron kernel dispatches each pair on its two shapes
+        self._mixed = bool(self.polyhedra and sc.has_spheres)
         if self.polyhedra:
             from tracdem.shapes.overlap import pack_shapes
 
             shp = shape_idx
-            volume = np.array([s.volume for s in sc.shapes])[shp]
-            mass = volume * density
-            inertia = np.array([s.inertia for s in sc.shapes])[shp] * density[:, None] * float(sc.inertia_factor)
+            poly = shp >= 0  # a mixed scene keeps its spheres' mass and inertia
+            volume = np.array([s.volume for s in sc.shapes])[shp[poly]]
+            mass[poly] = volume * density[poly]
+            inertia[poly] = (np.array([s.inertia for s in sc.shapes])[shp[poly]] * density[poly][:, None]
+                             * float(sc.inertia_factor))
             self.shape = wp.array(shp, dtype=wp.int32, device=d)
-            # reference area of the energy-conserving law: each particle's largest face area (m^2)
-            self._np_ref_area = np.array([float(np.max(s.face_areas())) for s in sc.shapes])[shp]
+            # reference area of the energy-conserving law: each particle's largest face area (m^2; spheres: unused)
+            self._np_ref_area = np.pi * radius**2
+            self._np_ref_area[poly] = np.array([float(np.max(s.face_areas())) for s in sc.shapes])[shp[poly]]
             self.ref_area = wp.array(self._np_ref_area, dtype=Real, device=d)
             prisms, prism_slots = _wall_prisms(sc, len(sc.shapes))
             self.shape_table = pack_shapes(list(sc.shapes) + prisms, device=d)
@@ -577,9 +582,10 @@ class Simulation:
     def _force_launch(self, record: bool):
         if self.polyhedra:
             tables = self.params.tables
-            return POLYHEDRON_CONTACTS[(self._small_shapes, self._cohesive)], [
+            return POLYHEDRON_CONTACTS[(self._small_shapes, self._cohesive, self._mixed)], [
                 self.shape, self.shape_table, self.ref_area, self.radius, self.mass, self.inertia, self.material,
-                len(self.scene.materials), tables["polyhedron-polyhedron"], tables["polyhedron-wall"], self.walls,
+                len(self.scene.materials), tables["polyhedron-polyhedron"], tables["polyhedron-wall"],
+                tables["sphere-sphere"], tables["sphere-polyhedron"], tables["sphere-wall"], self.walls,
                 self.active, self.pos,
                 self.quat, self.vel_pred, self.omega_pred, self.nbr.start, self.nbr.count, self.nbr.j, self.nbr.hist,
                 self.nbr.rhist, self.wall_hist, self.wall_rhist, self.wall_mask, self.wall_near, self.dt,

@@ -9,6 +9,15 @@ half-space behind it (``overlap_polyhedron_halfspace_moment_scratch``); a finite
 from i's centroid (polygons are two-sided, as for spheres), and meets i through the pair routine
 ``overlap_polyhedra_moment_scratch``, so that a particle over the polygon's edge touches only the part inside the prism.
 
+Mixed scenes (the ``mixed`` variant, spheres and polyhedra in one scene): the pair type is dispatched per pair on
+the two shapes (``shape < 0``: a sphere). Two spheres take the sphere law as in ``tracdem.collide.spheres``; a
+sphere and a polyhedron take the sphere law as against a wall, on the polyhedron's closest face, edge or vertex
+(``tracdem.collide.sphere_polyhedron``): depth ``R - s`` (s the centre's signed distance to the surface), the
+normal from the sphere centre towards that closest point, the contact point on the polyhedron's surface, the
+area and the cap volume of the sphere-wall contact, the reduced mass of the two bodies; a sphere meets the walls
+as in the sphere-wall kernel. Each pair type reads its own parameter table (``tracdem.laws.params``). Kinds:
+0 sphere-sphere, 1 sphere-wall, 9 sphere-polyhedron.
+
 Contact kinds (written only on record steps): from the number of vertices of each body inside the other or
 within the contact's depth V / A of its surface (or of the wall's half-space): none -> edge-edge; one -> vertex-face; two -> edge-face; three or more ->
 face-face (wall contacts: vertex-wall, edge-wall, face-wall). See ``tracdem.core.frame.CONTACT_KINDS``.
@@ -20,7 +29,11 @@ import warp as wp
 
 from tracdem.collide.spheres import (ContactRecords, Walls, min_moment, pair_params, rolling_inertia, wall_params,
                                      write_record)
+from tracdem.collide.geometry import cap_volume, lens_volume
+from tracdem.collide.sphere_polyhedron import sphere_polyhedron_geometry
+from tracdem.collide.spheres import sphere_wall_geometry
 from tracdem.laws.cohesion import cohesion_attraction
+from tracdem.laws.spheres import sphere_contact_area, sphere_contact_law
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.params import MODEL_ENERGY, ContactParams
 from tracdem.laws.polyhedra import polyhedron_contact_law
@@ -39,6 +52,7 @@ wp.set_module_options({"enable_backward": False, "max_unroll": 1})
 
 KIND_FACE_FACE, KIND_EDGE_FACE, KIND_VERTEX_FACE, KIND_EDGE_EDGE = 2, 3, 4, 5
 KIND_FACE_WALL, KIND_EDGE_WALL, KIND_VERTEX_WALL = 6, 7, 8
+KIND_SPHERE_SPHERE, KIND_SPHERE_WALL, KIND_SPHERE_POLYHEDRON = 0, 1, 9
 _MODEL_ENERGY = wp.constant(MODEL_ENERGY)
 
 
@@ -74,7 +88,7 @@ def pair_kind(n_inside: int):
     return kind
 
 
-def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool):
+def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag: bool):
     n_vec = SMALL_SCRATCH_VEC3 if small_only else SCRATCH_VEC3
     n_real = SMALL_SCRATCH_REAL if small_only else SCRATCH_REAL
     small = 1 if small_only else 0
@@ -92,6 +106,9 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool):
         n_materials: int,
         pp: wp.array(dtype=ContactParams),
         pw: wp.array(dtype=ContactParams),
+        pp_ss: wp.array(dtype=ContactParams),
+        pp_sp: wp.array(dtype=ContactParams),
+        pw_s: wp.array(dtype=ContactParams),
         walls: Walls,
         # state
         active: wp.array(dtype=wp.int32),
@@ -148,6 +165,81 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool):
             dx = pos[j] - xi
             rj = radius[j]
             reach = ri + rj
+            if wp.static(mixed_flag):
+                sj = shape[j]
+                if si < 0 or sj < 0:
+                    # a pair with a sphere: the sphere law, on the sphere's centre line (two spheres) or on the
+                    # polyhedron's closest feature (tracdem.collide.sphere_polyhedron), as against a wall
+                    touching = int(0)
+                    n = zv
+                    d = zero
+                    arm_i = zv
+                    area = zero
+                    vol = zero
+                    r_eff = zero
+                    kind = KIND_SPHERE_SPHERE
+                    p = pp_ss[0]
+                    if si < 0 and sj < 0:
+                        dist2 = wp.length_sq(dx)
+                        if dist2 < reach * reach and dist2 > zero:
+                            dist = wp.sqrt(dist2)
+                            n = dx / dist
+                            d = reach - dist
+                            h_i = Real(0.5) * (dist2 + ri * ri - rj * rj) / dist
+                            arm_i = h_i * n
+                            r_eff = ri * rj / reach
+                            p = pp_ss[mat_i * n_materials + material[j]]
+                            area = sphere_contact_area(p, h_i, ri, d, r_eff)
+                            vol = lens_volume(ri, rj, dist)
+                            touching = 1
+                    else:
+                        sph = i
+                        pol = j
+                        if si >= 0:
+                            sph = j
+                            pol = i
+                        r_s = radius[sph]
+                        q_p = quat[pol]
+                        c_b = wp.quat_rotate(wp.quat_inverse(q_p), pos[sph] - pos[pol])
+                        q_b, dist_s, n_b, feature = sphere_polyhedron_geometry(table, shape[pol], c_b)
+                        d = r_s - dist_s
+                        if d > zero:
+                            n = wp.quat_rotate(q_p, n_b)  # from the sphere towards the polyhedron
+                            if sph == j:
+                                n = -n
+                            arm_i = pos[pol] + wp.quat_rotate(q_p, q_b) - xi
+                            r_eff = r_s
+                            p = pp_sp[material[sph] * n_materials + material[pol]]
+                            area = sphere_contact_area(p, dist_s, r_s, d, r_s)
+                            vol = cap_volume(r_s, d)
+                            kind = KIND_SPHERE_POLYHEDRON
+                            touching = 1
+                    if touching == 0:
+                        pair_hist[k] = zv
+                        if rolling == 1:
+                            pair_rhist[k] = zv
+                        if record == 1:
+                            pair_rec.flag[k] = 0
+                        continue
+                    arm_j = arm_i - dx
+                    mj = mass[j]
+                    v_rel = (vel[j] + wp.cross(omega[j], arm_j)) - (vi + wp.cross(wi, arm_i))
+                    i_eff = rolling_inertia(p, inertia, ii, j)
+                    f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega[j] - wi, pair_hist[k],
+                                                          pair_rhist[k], mi * mj / (mi + mj), r_eff, i_eff, dt)
+                    if wp.static(cohesive_flag):
+                        f = f - cohesion_attraction(p, area, d) * n
+                    pair_hist[k] = h
+                    if rolling == 1:
+                        pair_rhist[k] = hr
+                    wp.atomic_add(force, j, f)
+                    wp.atomic_add(torque, j, wp.cross(arm_j, f) + m_roll)
+                    f_i = f_i - f
+                    t_i = t_i - wp.cross(arm_i, f) - m_roll
+                    if record == 1:
+                        write_record(pair_rec, k, xi + arm_i, n, d, vol, area, f)
+                        pair_kind_out[k] = wp.int8(kind)
+                    continue
             vol = zero
             c_b = zv
             s_b = zv
@@ -206,6 +298,41 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool):
         new_mask = int(0)
         for w in range(walls.count):
             slot = i * walls.count + w
+            if wp.static(mixed_flag):
+                if si < 0:
+                    # a sphere: the sphere-wall contact of tracdem.collide.spheres
+                    if (near >> w) & 1 == 0:
+                        if (mask >> w) & 1 != 0:
+                            wall_hist[slot] = zv
+                            wall_rhist[slot] = zv
+                        if record == 1:
+                            wall_rec.flag[slot] = 0
+                        continue
+                    q_w, s_w, n_w = sphere_wall_geometry(walls, w, xi)
+                    d_w = ri - s_w
+                    if d_w <= zero or wp.length_sq(n_w) == zero:
+                        if (mask >> w) & 1 != 0:
+                            wall_hist[slot] = zv
+                            wall_rhist[slot] = zv
+                        if record == 1:
+                            wall_rec.flag[slot] = 0
+                        continue
+                    new_mask = new_mask | (1 << w)
+                    arm_w = q_w - xi
+                    pws = wall_params(pw_s, n_materials, mat_i, walls, w)
+                    f, m_roll, h, hr = sphere_contact_law(pws, d_w, n_w, -(vi + wp.cross(wi, arm_w)), -wi,
+                                                          wall_hist[slot], wall_rhist[slot], mi, ri, ii, dt)
+                    area_w = sphere_contact_area(pws, s_w, ri, d_w, ri)
+                    if wp.static(cohesive_flag):
+                        f = f - cohesion_attraction(pws, area_w, d_w) * n_w
+                    wall_hist[slot] = h
+                    wall_rhist[slot] = hr
+                    f_i = f_i - f
+                    t_i = t_i - wp.cross(arm_w, f) - m_roll
+                    if record == 1:
+                        write_record(wall_rec, slot, q_w, n_w, d_w, cap_volume(ri, d_w), area_w, f)
+                        wall_kind_out[slot] = wp.int8(KIND_SPHERE_WALL)
+                    continue
             vol = zero
             c_b = zv
             s_b = zv
@@ -287,6 +414,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool):
 
 
 #: the compiled variants, keyed by ("every shape of the table is small" (the smaller scratch, zeroed once per
-#: particle and reused over its pairs and walls), "a pair has a cohesion law")
-POLYHEDRON_CONTACTS = {(small, c): _make_polyhedron_contacts(small, c) for small in (False, True)
-                       for c in (False, True)}
+#: particle and reused over its pairs and walls), "a pair has a cohesion law", "the scene has spheres too": pairs
+#: with a sphere take the sphere law, dispatched per pair on the two shapes)
+POLYHEDRON_CONTACTS = {(small, c, mixed): _make_polyhedron_contacts(small, c, mixed) for small in (False, True)
+                       for c in (False, True) for mixed in (False, True)}

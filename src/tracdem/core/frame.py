@@ -21,7 +21,7 @@ import numpy as np
 
 #: contact kind codes stored in ``ContactTable.kind``
 CONTACT_KINDS = {0: "sphere-sphere", 1: "sphere-wall", 2: "face-face", 3: "edge-face", 4: "vertex-face",
-                 5: "edge-edge", 6: "face-wall", 7: "edge-wall", 8: "vertex-wall"}
+                 5: "edge-edge", 6: "face-wall", 7: "edge-wall", 8: "vertex-wall", 9: "sphere-polyhedron"}
 
 #: SI unit of every particle field
 PARTICLE_UNITS = {
