@@ -9,8 +9,26 @@ Files under ``out_dir``::
     vtk/walls.vtu                 wall polygons, written once
     vtk/series.json               index -> (step, time) of the written frames, used to resume a series
 
-Particles: one point (and one vertex cell) per active particle at its centre; point data ``radius``, ``velocity``,
-``angular_velocity``, ``speed``, ``id``, ``material``, ``mass``, ``orientation`` (quaternion x, y, z, w).
+Particles, sphere-only scenes (the writer has no ``shapes``): one point (and one ``VTK_VERTEX`` cell) per active
+particle at its centre; point data ``radius``, ``velocity``, ``angular_velocity``, ``speed``, ``id``,
+``material``, ``mass``, ``orientation`` (quaternion x, y, z, w).
+
+Particles, scenes with polyhedra (``shapes`` and ``particle_shape`` given; spheres and polyhedra may be mixed,
+``particle_shape[id] == -1`` marking a sphere): exactly one cell per active particle, cell ``k`` = row ``k`` of
+the frame, in one unstructured grid:
+
+- a polyhedron is one closed ``VTK_POLYHEDRON`` cell (type 42) through its vertices in the current pose
+  (``connectivity`` lists its vertices, the ``faces`` / ``faceoffsets`` arrays its faces, counter-clockwise seen
+  from outside);
+- a sphere is one ``VTK_VERTEX`` cell (type 1) at its centre, drawn by a Glyph filter scaled by the point data
+  ``radius``.
+
+Cell data, once per particle: ``id``, ``shape`` (shape index, -1 for a sphere), ``speed``, ``velocity``,
+``angular_velocity``, ``orientation`` (x, y, z, w), ``material``, ``mass``, ``radius`` (the sphere radius, or the
+bounding radius of a polyhedron). Point data, for Glyph filters (glyphs take point data only): ``radius`` (the
+sphere radius at a sphere's centre, 0 at polyhedron vertices, so glyphs of all points draw the spheres only),
+and ``speed``, ``id``, ``material`` of the point's particle. The layout does not depend on whether a frame holds
+spheres, polyhedra or both, so every frame of a series has the same arrays.
 
 Contacts: one cell per contact, so cell data are per contact. A particle-particle contact is a 3-point polyline
 from ``i``'s centre through the contact point to ``j``'s centre; a wall contact (``j < 0``, wall_id = -1 - j) is
@@ -19,9 +37,24 @@ a line from ``i``'s centre to the contact point. Cell data ``force``, ``force_no
 ``volume``, ``i``, ``j``, ``kind``. Conventions as in ``tracdem.core.frame`` (force on j from i, normal from i
 to j). A frame without contacts gives a valid file with 0 points and 0 cells.
 
-Every ``.vtu`` carries field data ``TimeValue`` (s) and ``step``. Files are written with pyevtk's ``VtkFile``
-(raw appended binary, native byte order, UInt64 headers); the array blocks are written with numpy directly, and
-every file (``.vtu`` and ``.pvd``) is written to a temporary name and moved into place with ``os.replace``.
+Every ``.vtu`` carries field data ``TimeValue`` (s) and ``step``. The ``.vtu`` files are VTK XML (version 1.0,
+raw appended binary, native byte order, UInt64 headers) written through pyevtk's ``VtkFile``: its ``openGrid``,
+``openPiece``, ``openData``, ``addHeader`` (every data array, ``faces`` and ``faceoffsets`` included),
+``appendHeader`` and ``save``; the array blocks themselves are numpy bytes (pyevtk's ``appendData`` takes only
+1-component arrays or 3-tuples, not the 4-component quaternions). Written by hand, because pyevtk cannot:
+
+- the ``Piece`` element of a file with 0 points or 0 cells (pyevtk's ``openPiece`` needs non-zero counts);
+- the ``FieldData`` arrays' headers, which need ``NumberOfTuples`` (VTK reads a field array without it as
+  empty; pyevtk's ``addHeader`` does not write it);
+- the polyhedron face stream (``faces``: per cell the number of faces, then per face the number of points and
+  their point ids; ``faceoffsets``: the end of each cell's part of ``faces``, -1 for other cells), which pyevtk's
+  high-level ``unstructuredGridToVTK`` has no argument for; the arrays are built here and written as ordinary
+  ``Cells`` arrays. This is the face layout of VTK XML files before version 2.3 (ParaView 5.13 / VTK 9.4 wrote a
+  new one); current VTK and ParaView still read it, older ones read only this one.
+
+The ``.pvd`` collections are written with pyevtk's ``VtkGroup``; their ``timestep`` attributes are the frame
+times formatted with 12 significant digits (``format(t, ".12g")``: ``0.35``, not ``0.35000000000000003``).
+Every file (``.vtu`` and ``.pvd``) is written to a temporary name and moved into place with ``os.replace``.
 ``read_vtu`` reads such a file back (for tests and quick checks without VTK).
 """
 
@@ -35,9 +68,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pyevtk.evtk import writeBlockSize
 from pyevtk.vtk import (
     VtkFile,
+    VtkGroup,
     VtkLine,
     VtkPolygon,
     VtkPolyLine,
@@ -48,7 +81,15 @@ from pyevtk.vtk import (
 
 from tracdem.core.frame import Frame
 
-__all__ = ["VtkSeriesWriter", "read_pvd", "read_vtu", "write_pvd", "write_vtu"]
+__all__ = ["VTK_POLYHEDRON", "VtkSeriesWriter", "format_time", "read_pvd", "read_vtu", "write_pvd", "write_vtu"]
+
+#: VTK cell type id of a polyhedron (pyevtk has no constant for it)
+VTK_POLYHEDRON = 42
+
+
+def format_time(t: float) -> str:
+    """A time as written to a ``.pvd``: 12 significant digits, without float noise (``0.35``, ``1e-05``)."""
+    return format(float(t), ".12g")
 
 
 def _as_block(arr: np.ndarray) -> tuple[np.ndarray, int]:
@@ -73,6 +114,8 @@ def write_vtu(
     offsets: np.ndarray,
     cell_types: np.ndarray,
     *,
+    faces: np.ndarray | None = None,
+    faceoffsets: np.ndarray | None = None,
     point_data: Mapping[str, np.ndarray] | None = None,
     cell_data: Mapping[str, np.ndarray] | None = None,
     field_data: Mapping[str, np.ndarray] | None = None,
@@ -80,7 +123,10 @@ def write_vtu(
     """Write an unstructured grid ``path`` (ending in ``.vtu``) atomically; zero points / cells are allowed.
 
     ``points`` (n, 3); ``connectivity`` the point indices of all cells concatenated; ``offsets`` (ncells,) the end
-    of each cell in ``connectivity``; ``cell_types`` (ncells,) VTK type ids. Data arrays are (n,) or (n, k).
+    of each cell in ``connectivity``; ``cell_types`` (ncells,) VTK type ids. Grids with ``VTK_POLYHEDRON`` cells
+    also give ``faces`` (per polyhedron: number of faces, then per face its number of points and point ids) and
+    ``faceoffsets`` (ncells,) (the end of each cell's entries in ``faces``, -1 for cells that are not
+    polyhedra). Data arrays are (n,) or (n, k).
     """
     path = Path(path)
     if path.suffix != ".vtu":
@@ -92,22 +138,35 @@ def write_vtu(
     npoints, ncells = points.shape[0], types.shape[0]
     if offs.shape[0] != ncells:
         raise ValueError("offsets and cell_types must have one entry per cell")
+    cells: dict[str, np.ndarray] = {"connectivity": conn, "offsets": offs, "types": types}
+    if (faces is None) != (faceoffsets is None):
+        raise ValueError("faces and faceoffsets go together")
+    if faces is not None:
+        cells["faces"] = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1)
+        cells["faceoffsets"] = np.ascontiguousarray(faceoffsets, dtype=np.int64).reshape(-1)
+        if cells["faceoffsets"].shape[0] != ncells:
+            raise ValueError("faceoffsets must have one entry per cell")
+    elif np.any(types == VTK_POLYHEDRON):
+        raise ValueError("VTK_POLYHEDRON cells need faces and faceoffsets")
 
-    blocks: list[np.ndarray] = []
+    blocks: list[tuple[np.ndarray, int]] = []
 
-    def header(w: VtkFile, name: str, arr: np.ndarray, expect: int | None, tuples: bool = False) -> None:
+    def add(w: VtkFile, name: str, arr: np.ndarray, expect: int | None) -> None:
         a, ncomp = _as_block(arr)
         if expect is not None and a.shape[0] != expect:
             raise ValueError(f"array {name!r} has {a.shape[0]} entries, expected {expect}")
+        w.addHeader(name, a.dtype.name, a.shape[0], ncomp)
+        blocks.append((a, ncomp))
+
+    def add_field(w: VtkFile, name: str, arr: np.ndarray) -> None:
+        # by hand: VTK needs NumberOfTuples on field arrays, which pyevtk's addHeader does not write
+        a, ncomp = _as_block(np.atleast_1d(np.asarray(arr)))
         w.xml.openElement("DataArray")
-        attrs: dict[str, Any] = dict(Name=name, NumberOfComponents=ncomp)
-        if tuples:
-            attrs["NumberOfTuples"] = a.shape[0]
-        attrs.update(type=np_to_vtk[a.dtype.name].name, format="appended", offset=w.offset)
-        w.xml.addAttributes(**attrs)
+        w.xml.addAttributes(Name=name, NumberOfComponents=ncomp, NumberOfTuples=a.shape[0],
+                            type=np_to_vtk[a.dtype.name].name, format="appended", offset=w.offset)
         w.xml.closeElement()
-        w.offset += a.nbytes + 8
-        blocks.append(a)
+        w.offset += a.nbytes + 8  # as pyevtk's addHeader: the block and its UInt64 size
+        blocks.append((a, ncomp))
 
     tmp = path.with_name(f".{path.stem}.tmp")  # VtkFile appends ".vtu"
     w = VtkFile(str(tmp), VtkUnstructuredGrid)
@@ -116,17 +175,19 @@ def write_vtu(
         if field_data:
             w.openData("Field")
             for name, arr in field_data.items():
-                header(w, name, np.atleast_1d(np.asarray(arr)), None, tuples=True)
+                add_field(w, name, arr)
             w.closeData("Field")
-        w.xml.openElement("Piece")
-        w.xml.addAttributes(NumberOfPoints=npoints, NumberOfCells=ncells)
+        if npoints and ncells:
+            w.openPiece(npoints=npoints, ncells=ncells)
+        else:  # by hand: pyevtk's openPiece cannot write a zero count
+            w.xml.openElement("Piece")
+            w.xml.addAttributes(NumberOfPoints=npoints, NumberOfCells=ncells)
         w.openElement("Points")
-        header(w, "points", points, npoints)
+        add(w, "points", points, npoints)
         w.closeElement("Points")
         w.openElement("Cells")
-        header(w, "connectivity", conn, None)
-        header(w, "offsets", offs, ncells)
-        header(w, "types", types, ncells)
+        for name, arr in cells.items():
+            add(w, name, arr, ncells if name in ("offsets", "types", "faceoffsets") else None)
         w.closeElement("Cells")
         for kind, data, n in (("Point", point_data, npoints), ("Cell", cell_data, ncells)):
             if not data:
@@ -135,15 +196,14 @@ def write_vtu(
             vectors = next((k for k, v in data.items() if np.ndim(v) == 2 and np.shape(v)[1] == 3), None)
             w.openData(kind, scalars=scalars, vectors=vectors)
             for name, arr in data.items():
-                header(w, name, arr, n)
+                add(w, name, arr, n)
             w.closeData(kind)
         w.closePiece()
         w.closeGrid()
         w.openAppendedData()
-        stream = w.xml.stream
-        for a in blocks:
-            writeBlockSize(stream, a.nbytes)
-            stream.write(a.tobytes())
+        for a, ncomp in blocks:
+            w.appendHeader(a.dtype.name, a.shape[0], ncomp)  # the block size
+            w.xml.stream.write(a.tobytes())
         w.save()
     except BaseException:
         w.xml.stream.close()
@@ -157,7 +217,8 @@ def read_vtu(path: str | os.PathLike) -> dict[str, Any]:
     """Read a ``.vtu`` written by ``write_vtu`` (raw appended data) into numpy arrays.
 
     Returns ``{"n_points", "n_cells", "points", "connectivity", "offsets", "types", "point_data", "cell_data",
-    "field_data"}``. The XML part is parsed with ``xml.etree``.
+    "field_data"}``, plus ``"faces"`` and ``"faceoffsets"`` for a grid with polyhedra. The XML part is parsed
+    with ``xml.etree``.
     """
     raw = Path(path).read_bytes()
     start = raw.find(b"<AppendedData")
@@ -203,19 +264,23 @@ def read_vtu(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def write_pvd(path: str | os.PathLike, entries: Sequence[tuple[float, str]]) -> None:
-    """Write a PVD collection ``path`` listing ``(time, file)`` pairs (file relative to the pvd), atomically."""
+    """Write a PVD collection ``path`` listing ``(time, file)`` pairs (file relative to the pvd), atomically.
+
+    Written with pyevtk's ``VtkGroup``; times are formatted by ``format_time``."""
     path = Path(path)
-    lines = [
-        '<?xml version="1.0"?>',
-        '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
-        "  <Collection>",
-    ]
-    for time, file in entries:
-        lines.append(f'    <DataSet timestep="{float(time)!r}" group="" part="0" file="{file}"/>')
-    lines += ["  </Collection>", "</VTKFile>", ""]
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text("\n".join(lines), encoding="utf-8")
-    os.replace(tmp, path)
+    if path.suffix != ".pvd":
+        raise ValueError(f"{path}: expected a .pvd path")
+    tmp = path.with_name(f".{path.stem}.tmp")  # VtkGroup appends ".pvd"
+    group = VtkGroup(str(tmp))
+    try:
+        for time, file in entries:
+            group.addFile(str(path.parent / file), format_time(time))
+        group.save()
+    except BaseException:
+        group.xml.stream.close()
+        tmp.with_name(tmp.name + ".pvd").unlink(missing_ok=True)
+        raise
+    os.replace(tmp.with_name(tmp.name + ".pvd"), path)
 
 
 def read_pvd(path: str | os.PathLike) -> list[tuple[float, str]]:
@@ -237,6 +302,47 @@ def _walls_arrays(walls: Sequence[np.ndarray]) -> tuple[np.ndarray, ...]:
     return points, conn, offsets, types
 
 
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` (k, 3) by unit quaternions ``q`` (k, 4), (x, y, z, w), row by row."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    u, w = q[:, :3], q[:, 3:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+class _ShapeTable:
+    """The body-frame shapes flattened for vectorised grid building: vertices and face streams of all shapes."""
+
+    def __init__(self, shapes: Sequence) -> None:
+        verts, streams, is_vertex = [], [], []
+        for shape in shapes:
+            verts.append(np.asarray(shape.vertices, np.float64).reshape(-1, 3))
+            s, m = [len(shape.faces)], [0]
+            for face in shape.faces:
+                s += [len(face), *(int(v) for v in face)]
+                m += [0] + [1] * len(face)
+            streams.append(np.asarray(s, np.int64))
+            is_vertex.append(np.asarray(m, np.int64))
+        self.n_shapes = len(verts)
+        if not verts:  # no shapes (every particle a sphere): one empty entry keeps the lookups in range
+            verts, streams, is_vertex = [np.zeros((0, 3))], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        self.n_vertices = np.array([v.shape[0] for v in verts], np.int64)
+        self.vertex_start = np.concatenate([[0], np.cumsum(self.n_vertices)]).astype(np.int64)
+        self.vertices = np.concatenate(verts)
+        self.stream_len = np.array([s.shape[0] for s in streams], np.int64)
+        self.stream_start = np.concatenate([[0], np.cumsum(self.stream_len)]).astype(np.int64)
+        self.stream = np.concatenate(streams)
+        self.stream_is_vertex = np.concatenate(is_vertex)
+
+
+def _ragged(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For blocks of ``counts`` entries: the block of every entry and its index inside the block."""
+    counts = np.asarray(counts, np.int64)
+    block = np.repeat(np.arange(counts.shape[0], dtype=np.int64), counts)
+    local = np.arange(block.shape[0], dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+    return block, local
+
+
 class VtkSeriesWriter:
     """Writes the ParaView series (see the module docstring) into ``out_dir``.
 
@@ -247,11 +353,16 @@ class VtkSeriesWriter:
 
     def __init__(self, out_dir: str | os.PathLike, *, resume_after_step: int | None = None,
                  shapes: Sequence | None = None, particle_shape: np.ndarray | None = None) -> None:
-        """``shapes`` (body-frame ``ConvexPolyhedron`` objects) with ``particle_shape`` (shape index per particle id)
-        make the particle files polyhedra: one polygon cell per face in the particle's current pose, carrying the
-        particle's data as cell data (ParaView shows the real shapes)."""
-        self._shapes = list(shapes) if shapes is not None else None
-        self._particle_shape = None if particle_shape is None else np.asarray(particle_shape, np.int64)
+        """``shapes`` (body-frame ``ConvexPolyhedron`` objects) with ``particle_shape`` (shape index per particle
+        id, -1 for a sphere) make the particle files polyhedron grids: one ``VTK_POLYHEDRON`` cell per polyhedron
+        in its current pose and one ``VTK_VERTEX`` cell per sphere, the particle data as cell data (see the module
+        docstring)."""
+        if (shapes is None) != (particle_shape is None):
+            raise ValueError("shapes and particle_shape go together")
+        self._shapes = None if shapes is None else _ShapeTable(list(shapes))
+        self._particle_shape = None if particle_shape is None else np.asarray(particle_shape, np.int64).reshape(-1)
+        if self._shapes is not None and np.any(self._particle_shape >= self._shapes.n_shapes):
+            raise ValueError(f"particle_shape refers to a shape >= the {self._shapes.n_shapes} shapes given")
         self.out_dir = Path(out_dir)
         self.vtk_dir = self.out_dir / "vtk"
         self.vtk_dir.mkdir(parents=True, exist_ok=True)
@@ -339,37 +450,63 @@ class VtkSeriesWriter:
         )
 
     def _write_polyhedra(self, path: Path, frame: Frame, field: Mapping[str, np.ndarray]) -> None:
-        from scipy.spatial.transform import Rotation
-
+        """One VTK_POLYHEDRON cell per polyhedron, one VTK_VERTEX cell per sphere; cell k = frame row k."""
+        tab = self._shapes
         p = frame.particles
         n = len(p)
-        ids = np.asarray(p.id, np.int64)
+        ids = np.asarray(p.id, np.int64).reshape(n)
+        if n and (ids.min() < 0 or ids.max() >= self._particle_shape.shape[0]):
+            raise ValueError(f"particle ids must lie in 0..{self._particle_shape.shape[0] - 1} (particle_shape)")
+        shape = self._particle_shape[ids]
+        poly = shape >= 0
+        sh = np.where(poly, shape, 0)
         pos = np.asarray(p.position, np.float64).reshape(n, 3)
-        rot = Rotation.from_quat(np.asarray(p.orientation, np.float64).reshape(n, 4)) if n else None
-        points, conn, offsets, owner = [], [], [], []
-        n_points = 0
-        for row in range(n):
-            shape = self._shapes[int(self._particle_shape[ids[row]])]
-            world = rot[row].apply(np.asarray(shape.vertices, np.float64)) + pos[row]
-            points.append(world)
-            for face in shape.faces:
-                conn.extend(int(v) + n_points for v in face)
-                offsets.append(len(conn))
-                owner.append(row)
-            n_points += world.shape[0]
-        owner = np.asarray(owner, np.int64)
+        quat = np.asarray(p.orientation, np.float64).reshape(n, 4)
+        radius = np.asarray(p.radius, np.float64).reshape(n)
         vel = np.asarray(p.velocity, np.float64).reshape(n, 3)
-        cell = {
-            "velocity": vel[owner] if n else np.zeros((0, 3)),
-            "speed": np.linalg.norm(vel, axis=1)[owner] if n else np.zeros(0),
-            "angular_velocity": np.asarray(p.angular_velocity, np.float64).reshape(n, 3)[owner] if n else np.zeros((0, 3)),
-            "id": ids[owner] if n else np.zeros(0, np.int64),
-            "material": np.asarray(p.material, np.int32)[owner] if n else np.zeros(0, np.int32),
-            "mass": np.asarray(p.mass, np.float64)[owner] if n else np.zeros(0),
-        }
-        write_vtu(path, np.vstack(points) if points else np.zeros((0, 3)), np.asarray(conn, np.int64),
-                  np.asarray(offsets, np.int64), np.full(len(offsets), VtkPolygon.tid, dtype=np.uint8),
-                  cell_data=cell, field_data=field)
+        speed = np.linalg.norm(vel, axis=1)
+        material = np.asarray(p.material, np.int32).reshape(n)
+
+        # points: a polyhedron's vertices in the current pose, a sphere's centre
+        n_pts = np.where(poly, tab.n_vertices[sh], 1).astype(np.int64)
+        pt_end = np.cumsum(n_pts).astype(np.int64)
+        pt_start = pt_end - n_pts
+        row, local = _ragged(n_pts)
+        points = pos[row].copy()
+        vp = poly[row]
+        if np.any(vp):
+            body = tab.vertices[tab.vertex_start[sh[row[vp]]] + local[vp]]
+            points[vp] += _rotate(quat[row[vp]], body)
+        # every cell lists its own points, consecutively
+        connectivity = np.arange(points.shape[0], dtype=np.int64)
+        # face streams of the polyhedra, their vertex ids shifted to the particle's first point
+        n_face = np.where(poly, tab.stream_len[sh], 0).astype(np.int64)
+        frow, flocal = _ragged(n_face)
+        src = tab.stream_start[sh[frow]] + flocal
+        faces = tab.stream[src] + tab.stream_is_vertex[src] * pt_start[frow]
+        faceoffsets = np.where(poly, np.cumsum(n_face), -1).astype(np.int64)
+        types = np.where(poly, VTK_POLYHEDRON, VtkVertex.tid).astype(np.uint8)
+        write_vtu(
+            path, points, connectivity, pt_end, types, faces=faces, faceoffsets=faceoffsets,
+            point_data={
+                "radius": np.where(poly, 0.0, radius)[row],
+                "speed": speed[row],
+                "id": ids[row],
+                "material": material[row],
+            },
+            cell_data={
+                "id": ids,
+                "shape": shape.astype(np.int32),
+                "speed": speed,
+                "velocity": vel,
+                "angular_velocity": np.asarray(p.angular_velocity, np.float64).reshape(n, 3),
+                "orientation": quat,
+                "material": material,
+                "mass": np.asarray(p.mass, np.float64).reshape(n),
+                "radius": radius,
+            },
+            field_data=field,
+        )
 
     @staticmethod
     def _write_contacts(path: Path, frame: Frame, field: Mapping[str, np.ndarray]) -> None:
