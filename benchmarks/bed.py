@@ -99,7 +99,7 @@ def make_scene(positions: np.ndarray, length: float, *, restitution: float = RES
 
 
 def _rms_speed(sim) -> float:
-    v = sim.vel.numpy()
+    v = sim.state.vel.numpy()
     return float(np.sqrt(np.mean(np.sum(v * v, axis=1))))
 
 
@@ -110,7 +110,7 @@ def _run_until_settled(sim, *, chunk_s: float, t_min: float, t_max: float, label
         sim.step(steps)
         rms = _rms_speed(sim)
         log(f"  settle {label}: t = {sim.time:.3f} s, rms speed {rms:.2e} m/s, "
-            f"{sim.nbr.builds} list builds, {time.perf_counter() - t0:.0f} s wall")
+            f"{sim.contacts.nbr.builds} list builds, {time.perf_counter() - t0:.0f} s wall")
         if sim.time >= t_min - 1e-12 and rms < SETTLED_RMS:
             return rms
         if sim.time >= t_max - 1e-12:
@@ -130,12 +130,12 @@ def settle(n: int, *, device: str = "cpu", log=print) -> dict:
     sim = Simulation(make_scene(pos0, length, restitution=SETTLE_E), dt=SETTLE_DT, device=device, skin=SKIN)
     _run_until_settled(sim, chunk_s=0.02, t_min=0.25, t_max=1.5, label="(dt 4e-5, e 0.1)", log=log)
     t_settle = sim.time
-    pos1 = sim.pos.numpy().copy()
+    pos1 = sim.state.pos.numpy().copy()
     # last phase: the benchmark's own parameters, from rest with zero tangential history
     sim = Simulation(make_scene(pos1, length), dt=DT, device=device, skin=SKIN)
     rms = _run_until_settled(sim, chunk_s=0.01, t_min=0.02, t_max=0.3 if n <= 10000 else 0.1,
                              label="(benchmark parameters)", log=log)
-    pos = sim.pos.numpy().copy()
+    pos = sim.state.pos.numpy().copy()
     rec = {"positions": pos, "length": length, "n": n, "settle_time_s": t_settle, "relax_time_s": sim.time,
            "final_rms_speed": rms, "wall_s": time.perf_counter() - t0, "version": CACHE_VERSION}
     log(f"settled N = {n} in {rec['wall_s']:.0f} s wall: bed top {pos[:, 1].max() * 1e3:.0f} mm, "

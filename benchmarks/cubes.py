@@ -148,7 +148,7 @@ def auto_dt(positions, orientations, length) -> float:
 
 
 def _rms_speed(sim) -> float:
-    v = sim.vel.numpy()
+    v = sim.state.vel.numpy()
     return float(np.sqrt(np.mean(np.sum(v * v, axis=1))))
 
 
@@ -160,7 +160,7 @@ def _run_until_settled(sim, *, chunk_s: float, t_min: float, t_max: float, rms_g
         sim.step(steps)
         rms = _rms_speed(sim)
         log(f"  settle {label}: t = {sim.time:.3f} s, rms speed {rms:.2e} m/s, top "
-            f"{sim.pos.numpy()[:, 1].max() * 1e3:.0f} mm, {sim.nbr.builds} list builds, "
+            f"{sim.state.pos.numpy()[:, 1].max() * 1e3:.0f} mm, {sim.contacts.nbr.builds} list builds, "
             f"{time.perf_counter() - t0:.0f} s wall, load {os.getloadavg()[0]:.2f}")
         if sim.time >= t_min - 1e-12 and rms < rms_goal:
             return rms
@@ -183,12 +183,12 @@ def settle(n: int, *, device: str = "cpu", log=print) -> dict:
     _run_until_settled(sim, chunk_s=0.02, t_min=0.5, t_max=2.0, rms_goal=2.5 * SETTLED_RMS,
                        label=f"(dt {sim.dt:.3g}, e {SETTLE_E})", log=log)
     t_settle = sim.time
-    pos1, q1 = sim.pos.numpy().copy(), sim.quat.numpy().copy()
+    pos1, q1 = sim.state.pos.numpy().copy(), sim.state.quat.numpy().copy()
     # last phase: the benchmark's own parameters and step, from rest with zero tangential history
     sim = Simulation(make_scene(pos1, q1, length), dt=dt, device=device)
     rms = _run_until_settled(sim, chunk_s=0.01, t_min=0.02, t_max=0.2, rms_goal=SETTLED_RMS,
                              label="(benchmark parameters)", log=log)
-    pos, quat = sim.pos.numpy().copy(), sim.quat.numpy().copy()
+    pos, quat = sim.state.pos.numpy().copy(), sim.state.quat.numpy().copy()
     quat /= np.linalg.norm(quat, axis=1)[:, None]
     rec = {"positions": pos, "orientations": quat, "length": length, "n": n, "dt": dt,
            "settle_time_s": t_settle, "relax_time_s": sim.time, "final_rms_speed": rms,
@@ -251,13 +251,13 @@ def contact_summary(sim) -> dict:
     j = np.asarray(c.j)
     pp = j >= 0
     n_pp, n_pw = int(np.count_nonzero(pp)), int(np.count_nonzero(~pp))
-    start, count = sim.nbr.start.numpy(), sim.nbr.count.numpy()
+    start, count = sim.contacts.nbr.start.numpy(), sim.contacts.nbr.count.numpy()
     list_pairs = int(start[-1] + count[-1])
     # list pairs within reach (bounding spheres overlap): the ones the overlap routine is called for
-    pos = sim.pos.numpy()
+    pos = sim.state.pos.numpy()
     owner = np.repeat(np.arange(n), count)
-    jj = sim.nbr.j.numpy()[:list_pairs]
-    r = sim.radius.numpy()  # slot order, as pos and the list
+    jj = sim.contacts.nbr.j.numpy()[:list_pairs]
+    r = sim.model.radius.numpy()  # slot order, as pos and the list
     d2 = np.sum((pos[jj] - pos[owner]) ** 2, axis=1)
     in_reach = int(np.count_nonzero(d2 < (r[owner] + r[jj]) ** 2))
     hist = {CONTACT_KINDS.get(int(k), str(int(k))): int(np.count_nonzero(kind == k)) for k in np.unique(kind)}

@@ -166,7 +166,7 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
     cmds = None
     done = 0
     while done < steps:
-        if sim._needs_rebuild:
+        if sim.rebuild_due:
             _rebuild(sim)
             graphs = None
         if graphs is None:
@@ -185,7 +185,7 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
         _sync(dev)
         c = clock()
         real_c, real_i = b - a, c - b
-        if sim._needs_rebuild:
+        if sim.rebuild_due:
             continue  # the next step rebuilds (the graphs would hold the old list): this step is left out
         # a replayed step
         for k, g in enumerate(graphs[0]):
@@ -202,10 +202,10 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
         acc["integrate_kernel"] += c - b
         done += 1
         # the replay skipped the integrator's flag check: do it here
-        flags = sim.flags.numpy()
+        flags = sim.state.flags.numpy()
         if flags[0] != 0:
-            sim._needs_rebuild = True
-            sim.flags.zero_()
+            sim.request_rebuild()
+            sim.state.flags.zero_()
     # the recorded commands without a graph (Warp's cheapest launch outside a graph)
     n_cmd = min(steps, 50)
     _sync(dev)
@@ -215,10 +215,10 @@ def phase_split(sim, steps: int, builds_per_step: float, builds_to_time: int = 3
             cmd.launch()
     _sync(dev)
     cmd_launch = (clock() - a) / n_cmd
-    flags = sim.flags.numpy()
+    flags = sim.state.flags.numpy()
     if flags[0] != 0:
-        sim._needs_rebuild = True
-        sim.flags.zero_()
+        sim.request_rebuild()
+        sim.state.flags.zero_()
     t_b = 0.0
     for _ in range(builds_to_time):
         _sync(dev)
@@ -255,7 +255,7 @@ def timed_round(make_sim, n: int, steps: int):
     _sync(sim.device)
     setup_s = time.perf_counter() - t_setup
     x_start = sim.by_id("pos")
-    b0 = sim.nbr.builds
+    b0 = sim.contacts.nbr.builds
     load = os.getloadavg()[0]
     c0 = time.process_time()
     t0 = time.perf_counter()
@@ -265,7 +265,7 @@ def timed_round(make_sim, n: int, steps: int):
     cpu = time.process_time() - c0
     return ({"steps": steps, "wall_s": wall, "cpu_s": cpu, "particle_steps_per_s": n * steps / wall,
              "particle_steps_per_cpu_s": n * steps / cpu,
-             "us_per_step": wall / steps * 1e6, "neighbor_builds": sim.nbr.builds - b0,
+             "us_per_step": wall / steps * 1e6, "neighbor_builds": sim.contacts.nbr.builds - b0,
              "cpu_share": cpu / wall, "load_average_1min": load, "load_average_1min_after": os.getloadavg()[0],
              "setup_and_warmup_s": setup_s}, sim, x_start)
 
@@ -286,7 +286,7 @@ def describe_tracdem(sim, x_start: np.ndarray, rounds: list[dict], phase_steps: 
     kind = np.asarray(fr.contacts.kind)
     n_pp = int(np.count_nonzero(kind == 0))
     n_pw = int(np.count_nonzero(kind == 1))
-    start, count = sim.nbr.start.numpy(), sim.nbr.count.numpy()
+    start, count = sim.contacts.nbr.start.numpy(), sim.contacts.nbr.count.numpy()
     list_pairs = int(start[-1] + count[-1])
     rates = [r["particle_steps_per_s"] for r in rounds]
     med = float(np.median(rates))

@@ -35,13 +35,13 @@ def test_linear_variant_equals_general(device):
     runs = []
     for linear in (True, False):
         sim = Simulation(_scene(), dt=2e-5, device=device)
-        assert sim._linear_pairs and sim._linear_walls  # the scene qualifies for the fast variants
-        sim._linear_pairs = linear
-        sim._linear_walls = linear
+        assert sim.model.linear_pairs and sim.model.linear_walls  # the scene qualifies for the fast variants
+        sim.model.linear_pairs = linear
+        sim.model.linear_walls = linear
         sim.step(5000)  # 0.1 s: the lattice collapses into a pile
         fr = sim.frame()
-        runs.append((fr, {k: getattr(sim, k).numpy().copy() for k in ("pos", "vel", "omega")},
-                     sim.nbr.hist.numpy().copy()))
+        runs.append((fr, {k: getattr(sim.state, k).numpy().copy() for k in ("pos", "vel", "omega")},
+                     sim.contacts.nbr.hist.numpy().copy()))
     (fa, sa, ha), (fb, sb, hb) = runs
     assert len(fa.contacts) > 150  # a pile with many contacts, not a gas
     for k in sa:
@@ -64,7 +64,7 @@ def test_step_graph_equals_launches(device):
         sim = Simulation(sc, dt=2e-5, device=device)
         sim.use_step_graph = graph
         sim.step(3000)
-        assert sum(sim.inserted) == 40 and sim.nbr.builds > 5
+        assert sum(sim.inserted) == 40 and sim.contacts.nbr.builds > 5
         runs.append({k: sim.by_id(k) for k in ("pos", "vel", "omega", "quat")})
     for k in runs[0]:
         np.testing.assert_array_equal(runs[0][k], runs[1][k], err_msg=k)
@@ -77,27 +77,27 @@ def test_recorded_commands_are_reused_only_on_the_same_arrays(device):
     sim = Simulation(_scene(), dt=2e-5, device=device)
     seen = set()
     graphs = set()
-    builds = sim.nbr.builds
+    builds = sim.contacts.nbr.builds
     for _ in range(3000):
         sim.step()
-        if sim.nbr.builds != builds:
-            builds = sim.nbr.builds
+        if sim.contacts.nbr.builds != builds:
+            builds = sim.contacts.nbr.builds
             sim.step()  # a plain step after the rebuild: records (or reuses) the commands and the graph
-            seen.add(id(sim._cmds[("forces", False)]))
-            graphs.add(id(sim._cmds["step_graph"]))
-    assert sim.nbr.builds > 10  # the lattice collapses: many rebuilds
+            seen.add(id(sim.commands[("forces", False)]))
+            graphs.add(id(sim.commands["step_graph"]))
+    assert sim.contacts.nbr.builds > 10  # the lattice collapses: many rebuilds
     assert len(seen) <= 2 and len(graphs) <= 2  # one per array set of the list (one per rebuild without reuse)
 
     # a replaced array (same values, new memory): the next steps must run on it, with commands recorded anew
     ref = Simulation(_scene(), dt=2e-5, device=device)
     ref.step(sim.step_count)
-    old_cmd = sim._cmds[("forces", False)]
+    old_cmd = sim.commands[("forces", False)]
     import warp as wp
 
-    sim.vel_pred = wp.clone(sim.vel_pred)
-    sim._cmds.clear()
+    sim.state.vel_pred = wp.clone(sim.state.vel_pred)
+    sim.forget_commands()
     sim.step(200)
     ref.step(200)
-    assert sim._cmds[("forces", False)] is not old_cmd
+    assert sim.commands[("forces", False)] is not old_cmd
     for k in ("pos", "vel", "omega", "vel_pred"):  # vel_pred: a stale command would have gone on in the old one
-        np.testing.assert_array_equal(getattr(sim, k).numpy(), getattr(ref, k).numpy(), err_msg=k)
+        np.testing.assert_array_equal(getattr(sim.state, k).numpy(), getattr(ref.state, k).numpy(), err_msg=k)

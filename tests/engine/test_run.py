@@ -75,7 +75,7 @@ def test_resume_gives_the_uninterrupted_state(tmp_path, device, sort_every):
     resumed = Simulation.from_checkpoint(part, device=device)
     assert resumed.step_count == int(round(0.02 / sc.run.dt))  # the last checkpoint before t = 0.03
     if sort_every:
-        assert resumed.sort_every == sort_every and not np.array_equal(resumed._slot_id_np, np.arange(60))
+        assert resumed.sort_every == sort_every and not np.array_equal(resumed.state.slot_id_np, np.arange(60))
     resumed.run(sc.run.end_time, out_dir=part, output_interval=sc.run.output_interval,
                 checkpoint_interval=sc.run.checkpoint_interval, vtk=False, resume=True)
     got = _state(resumed)
@@ -97,10 +97,10 @@ def test_blow_up_names_step_and_particle_and_keeps_frames(tmp_path, device):
     sim = Simulation(sc.scene, dt=sc.run.dt, device=device)
     out = tmp_path / "run"
     sim.run(0.02, out_dir=out, output_interval=0.01, vtk=False, scenario_text=sc.text)
-    pos = sim.pos.numpy()
+    pos = sim.state.pos.numpy()
     victim = 7
     pos[victim, 1] = np.nan
-    wp.copy(sim.pos, wp.array(pos, dtype=wp.vec3d, device=device))
+    wp.copy(sim.state.pos, wp.array(pos, dtype=wp.vec3d, device=device))
     with pytest.raises(SimulationBlowUp) as err:
         sim.run(0.04, out_dir=out, output_interval=0.01, vtk=False, resume=True)
     assert err.value.particle == victim
@@ -115,9 +115,9 @@ def test_speed_blow_up(device):
     sc = parse_scenario(SCENARIO)
     sim = Simulation(sc.scene, dt=sc.run.dt, device=device, max_speed=50.0)
     sim.step(600)
-    vel = sim.vel.numpy()
+    vel = sim.state.vel.numpy()
     vel[3] = [0.0, 1.0e4, 0.0]
-    wp.copy(sim.vel, wp.array(vel, dtype=wp.vec3d, device=device))
+    wp.copy(sim.state.vel, wp.array(vel, dtype=wp.vec3d, device=device))
     with pytest.raises(SimulationBlowUp, match="speed above 50"):
         sim.step(1)
 

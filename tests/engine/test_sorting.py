@@ -37,12 +37,12 @@ def _scene(seed: int = 3) -> Scene:
 
 
 def _canonical_pairs(sim: Simulation) -> dict[tuple[int, int], tuple[np.ndarray, np.ndarray]]:
-    start, count = sim.nbr.start.numpy(), sim.nbr.count.numpy()
+    start, count = sim.contacts.nbr.start.numpy(), sim.contacts.nbr.count.numpy()
     total = int(start[-1] + count[-1])
     owner = np.repeat(np.arange(sim.capacity), count)[:total]
-    j = sim.nbr.j.numpy()[:total]
-    hist, rhist = sim.nbr.hist.numpy()[:total], sim.nbr.rhist.numpy()[:total]
-    ids = sim._slot_id_np
+    j = sim.contacts.nbr.j.numpy()[:total]
+    hist, rhist = sim.contacts.nbr.hist.numpy()[:total], sim.contacts.nbr.rhist.numpy()[:total]
+    ids = sim.state.slot_id_np
     out = {}
     for k in range(total):
         a, b = int(ids[owner[k]]), int(ids[j[k]])
@@ -54,16 +54,14 @@ def _canonical_pairs(sim: Simulation) -> dict[tuple[int, int], tuple[np.ndarray,
 def test_histories_survive_a_reorder(device):
     sim = Simulation(_scene(), dt=2e-5, device=device, sort_every=0)
     sim.step(6000)  # the lattice has collapsed into a pile: many sticking and rolling contacts
-    sim._forces_done = False
     before = _canonical_pairs(sim)
-    walls_before = {(int(sim._slot_id_np[s]), w): (sim.wall_hist.numpy()[s * sim.nw + w],
-                                                   sim.wall_rhist.numpy()[s * sim.nw + w])
-                    for s in range(sim.capacity) for w in range(sim.nw)}
-    slots_before = sim._slot_id_np.copy()
+    walls_before = {(int(sim.state.slot_id_np[s]), w): (sim.contacts.wall_hist.numpy()[s * sim.model.n_walls + w],
+                                                   sim.contacts.wall_rhist.numpy()[s * sim.model.n_walls + w])
+                    for s in range(sim.capacity) for w in range(sim.model.n_walls)}
+    slots_before = sim.state.slot_id_np.copy()
     sim.sort_every = 1
-    sim._rebuild()
-    sim._cmds.clear()
-    assert not np.array_equal(sim._slot_id_np, slots_before)  # the reorder did move particles
+    sim.rebuild()
+    assert not np.array_equal(sim.state.slot_id_np, slots_before)  # the reorder did move particles
     after = _canonical_pairs(sim)
     nonzero = [k for k, (h, hr) in before.items() if np.any(h != 0.0)]
     rolling = [k for k, (h, hr) in before.items() if np.any(hr != 0.0)]
@@ -76,13 +74,13 @@ def test_histories_survive_a_reorder(device):
         if key not in before:
             assert not np.any(h) and not np.any(hr)
     for s in range(sim.capacity):
-        for w in range(sim.nw):
-            h, hr = walls_before[(int(sim._slot_id_np[s]), w)]
-            np.testing.assert_array_equal(sim.wall_hist.numpy()[s * sim.nw + w], h)
-            np.testing.assert_array_equal(sim.wall_rhist.numpy()[s * sim.nw + w], hr)
+        for w in range(sim.model.n_walls):
+            h, hr = walls_before[(int(sim.state.slot_id_np[s]), w)]
+            np.testing.assert_array_equal(sim.contacts.wall_hist.numpy()[s * sim.model.n_walls + w], h)
+            np.testing.assert_array_equal(sim.contacts.wall_rhist.numpy()[s * sim.model.n_walls + w], hr)
     # the model arrays follow their particles
-    np.testing.assert_array_equal(sim.radius.numpy(), sim.np_radius[sim._slot_id_np])
-    np.testing.assert_array_equal(sim.by_id("radius"), sim.np_radius)
+    np.testing.assert_array_equal(sim.model.radius.numpy(), sim.model.host["radius"][sim.state.slot_id_np])
+    np.testing.assert_array_equal(sim.by_id("radius"), sim.model.host["radius"])
 
 
 def test_reordering_run_matches_plain_run(device):
@@ -90,10 +88,10 @@ def test_reordering_run_matches_plain_run(device):
     for every in (0, 5):
         sim = Simulation(_scene(), dt=2e-5, device=device, sort_every=every)
         sim.step(6000)
-        builds = sim.nbr.builds
+        builds = sim.contacts.nbr.builds
         frames.append(sim.frame())
         if every:
-            assert builds > 10 and sim._last_sort_step > 0  # reordered many times on the way
+            assert builds > 10 and sim.last_sort_step > 0  # reordered many times on the way
     a, b = frames
     np.testing.assert_array_equal(a.particles.id, b.particles.id)
     np.testing.assert_array_equal(a.particles.radius, b.particles.radius)
@@ -139,8 +137,8 @@ def test_reordering_polyhedra_keeps_shapes_with_their_particles(device):
         sim.step(6000)  # thrown down at 0.5 m/s: they hit the floor and each other
         frames.append(sim.frame())
         if every:
-            assert sim.nbr.builds > 5 and not np.array_equal(sim._slot_id_np, np.arange(sim.capacity))
-            np.testing.assert_array_equal(sim.mass.numpy(), sim.np_mass[sim._slot_id_np])
+            assert sim.contacts.nbr.builds > 5 and not np.array_equal(sim.state.slot_id_np, np.arange(sim.capacity))
+            np.testing.assert_array_equal(sim.model.mass.numpy(), sim.model.host["mass"][sim.state.slot_id_np])
     a, b = frames
     assert len(a.contacts) > 10
     np.testing.assert_array_equal(a.particles.mass, b.particles.mass)

@@ -51,8 +51,8 @@ def _scene(seed: int) -> Scene:
 
 
 def _momenta(sim):
-    x, v, w, q = sim.pos.numpy(), sim.vel.numpy(), sim.omega.numpy(), sim.quat.numpy()
-    m, inertia = sim.np_mass, sim.np_inertia
+    x, v, w, q = sim.state.pos.numpy(), sim.state.vel.numpy(), sim.state.omega.numpy(), sim.state.quat.numpy()
+    m, inertia = sim.model.host["mass"], sim.model.host["inertia"]
     p = np.sum(m[:, None] * v, axis=0)
     lo = np.sum(m[:, None] * np.cross(x, v), axis=0)
     ls = np.zeros(3)
@@ -91,7 +91,7 @@ def test_free_collision_conserves_momentum(device, seed):
     assert n_contact_frames >= 1, "the cubes never touched"
     assert len(fr.contacts) == 0, "still in contact at the end"
     # they have rebounded: separating along x
-    assert sim.vel.numpy()[1, 0] - sim.vel.numpy()[0, 0] > 0.0
+    assert sim.state.vel.numpy()[1, 0] - sim.state.vel.numpy()[0, 0] > 0.0
     assert dp <= 10 * n * EPS * sp
     assert dl <= 10 * n * EPS * sl
     # (b) energy: reported above; the law is not conservative for edge/vertex contacts, but it must not pump much

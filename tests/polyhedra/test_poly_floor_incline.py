@@ -95,7 +95,7 @@ def _incline_run(device, theta_deg: float, mu: float, t_end: float, every: int =
     rows = []
     for _ in range(int(round(t_end / sim.dt / every))):
         sim.step(every)
-        x, v = sim.pos.numpy()[0], sim.vel.numpy()[0]
+        x, v = sim.state.pos.numpy()[0], sim.state.vel.numpy()[0]
         rows.append((sim.time, float(x @ downhill), float(v @ downhill), float(x @ normal)))
     return sim, np.array(rows), d0
 

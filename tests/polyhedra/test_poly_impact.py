@@ -64,7 +64,7 @@ def test_face_face_restitution(device, e):
     kinds = set()
     for k in range(1, n + 1):
         sim.step(1)
-        x = sim.pos.numpy()
+        x = sim.state.pos.numpy()
         t[k], d[k] = sim.time, L - (x[1, 0] - x[0, 0])
         if k == n // 2:
             fr = sim.frame()
@@ -72,7 +72,7 @@ def test_face_face_restitution(device, e):
             # during the contact: the area is the full face and the depth the overlap thickness
             assert fr.contacts.area[0] == pytest.approx(L * L, rel=1e-9)
             assert fr.contacts.depth[0] == pytest.approx(d[k], rel=1e-6)
-    vel = sim.vel.numpy()
+    vel = sim.state.vel.numpy()
     e_meas = (vel[1, 0] - vel[0, 0]) / V
     zeros = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
     cross = [t[i] + (t[i + 1] - t[i]) * (-d[i]) / (d[i + 1] - d[i]) for i in zeros]
@@ -87,6 +87,6 @@ def test_face_face_restitution(device, e):
     assert abs(e_meas / e - 1.0) <= 0.02
     assert abs(duration / t_c - 1.0) <= bound_t
     # aligned, central: no spin, no sideways motion
-    assert np.max(np.abs(sim.omega.numpy())) < 1e-9
+    assert np.max(np.abs(sim.state.omega.numpy())) < 1e-9
     assert np.max(np.abs(vel[:, 1:])) < 1e-12
     np.testing.assert_allclose(vel[0, 0] + vel[1, 0], 0.0, atol=1e-14)

@@ -59,9 +59,8 @@ def test_polyhedra_in_paraview_files_and_info(tmp_path, device):
     sim = Simulation(sc, dt="auto", device=device)
     sim.run(0.01, out_dir=tmp_path, output_interval=0.005)
     grid = read_vtu(tmp_path / "vtk" / "particles_000002.vtu")
-    n_faces = sum(s.n_faces for s in shapes)
     n_verts = sum(s.n_vertices for s in shapes)
-    assert grid["n_cells"] == n_faces and grid["n_points"] == n_verts
+    assert grid["n_cells"] == len(shapes) and grid["n_points"] == n_verts  # one closed polyhedron cell each
     # the cube's vertices are where the state says the cube is (current pose)
     fr = sim.frame()
     pts = np.asarray(grid["points"]).reshape(-1, 3)[:8]

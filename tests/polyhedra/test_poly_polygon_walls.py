@@ -75,7 +75,7 @@ def test_polygon_interior_equals_plane(device, polygon, small_scratch):
         sim.step(int(round(0.05 / sim.dt)))
         runs[wall] = sim.frame()
         if wall == polygon:
-            assert sim._small_shapes == small_scratch
+            assert sim.model.small_shapes == small_scratch
     a, b = runs["plane"], runs[polygon]
     ca, cb = a.contacts, b.contacts
     assert len(ca) == len(cb) == 1 and cb.j[0] == -1

@@ -59,8 +59,8 @@ def _run(device, axis: int, t_end: float):
     sim = Simulation(sc, dt=DT, device=device, force_dt=True)
 
     def state():
-        rot = Rotation.from_quat(sim.quat.numpy()[0])
-        wb = rot.inv().apply(sim.omega.numpy()[0])
+        rot = Rotation.from_quat(sim.state.quat.numpy()[0])
+        wb = rot.inv().apply(sim.state.omega.numpy()[0])
         return wb, 0.5 * float(np.sum(inertia * wb * wb)), rot.apply(inertia * wb)
 
     wb, e0, l0 = state()

@@ -7,7 +7,7 @@ than the list's first allocation), and after motion that forces many rebuilds (p
 leave the cell grid's box, whose border cells then take them, and a converging cloud makes the list grow).
 
 Tangential history: the list carries each pair's elastic tangential displacement over a rebuild (copied from the
-old row), so a forced rebuild (``sim._needs_rebuild = True``) must not change any force: compared with an
+old row), so a forced rebuild (``sim.request_rebuild()``) must not change any force: compared with an
 identical run without forced rebuilds to rounding (rel 1e-12; the summation order can change with the row order).
 """
 
@@ -75,15 +75,15 @@ def test_contact_set_equals_all_pairs(device, volume_fraction):
     rng = np.random.default_rng(int(volume_fraction * 1000))
     pos, rad, _ = _cloud(rng, 500, volume_fraction)
     sim = Simulation(_scene(pos, rad), dt=1e-5, force_dt=True, device=device)
-    initial_capacity = sim.nbr.pair_capacity
+    initial_capacity = sim.contacts.nbr.pair_capacity
     pairs, _ = _engine_sets(sim.frame())
     ref = _reference_pairs(pos, rad)
     print(f"phi={volume_fraction}: {len(ref)} touching pairs ({2 * len(ref) / 500:.1f} per particle),"
-          f" list capacity {initial_capacity} -> {sim.nbr.pair_capacity}")
+          f" list capacity {initial_capacity} -> {sim.contacts.nbr.pair_capacity}")
     assert len(ref) > 0
     assert pairs == ref
     if volume_fraction > 2.0:
-        assert sim.nbr.pair_capacity > initial_capacity  # the list outgrew its first allocation
+        assert sim.contacts.nbr.pair_capacity > initial_capacity  # the list outgrew its first allocation
 
 
 @pytest.mark.parametrize("case", ["free-expansion", "closed-box", "implosion"])
@@ -98,10 +98,10 @@ def test_contact_set_after_motion_and_rebuilds(device, case):
     box = (np.full(3, -0.2 * side), np.full(3, 1.2 * side)) if walls else None
     sim = Simulation(_scene(pos, rad, vel, box), dt=2e-5, device=device)
     planes = [(np.asarray(w.point, float), np.asarray(w.normal, float)) for w in sim.scene.walls]
-    lo0, hi0 = sim.domain_lo.copy(), sim.domain_hi.copy()
-    start = sim.pos.numpy().copy()
+    lo0, hi0 = sim.model.domain_lo.copy(), sim.model.domain_hi.copy()
+    start = sim.state.pos.numpy().copy()
     sim.step()
-    initial_capacity = sim.nbr.pair_capacity
+    initial_capacity = sim.contacts.nbr.pair_capacity
     checked = 0
     for _ in range(20):
         sim.step(150)
@@ -111,18 +111,18 @@ def test_contact_set_after_motion_and_rebuilds(device, case):
         assert pairs == _reference_pairs(x, fr.particles.radius)
         assert wall_set == _reference_walls(x, fr.particles.radius, planes)
         checked += len(pairs) + len(wall_set)
-    travel = np.linalg.norm(sim.pos.numpy() - start, axis=1)
-    outside = np.any((sim.pos.numpy() < lo0) | (sim.pos.numpy() > hi0), axis=1)
-    print(f"{case}: {sim.nbr.builds} builds, median travel {np.median(travel) / sim.skin:.0f} skins,"
+    travel = np.linalg.norm(sim.state.pos.numpy() - start, axis=1)
+    outside = np.any((sim.state.pos.numpy() < lo0) | (sim.state.pos.numpy() > hi0), axis=1)
+    print(f"{case}: {sim.contacts.nbr.builds} builds, median travel {np.median(travel) / sim.skin:.0f} skins,"
           f" {np.sum(outside)} particles outside the grid box, {checked} contacts checked, list capacity"
-          f" {initial_capacity} -> {sim.nbr.pair_capacity}")
+          f" {initial_capacity} -> {sim.contacts.nbr.pair_capacity}")
     assert checked > 100
-    assert sim.nbr.builds >= 20
+    assert sim.contacts.nbr.builds >= 20
     assert np.median(travel) > 10.0 * sim.skin
     if case == "free-expansion":
         assert np.sum(outside) > 50  # the clamped border cells are exercised
     if case == "implosion":
-        assert sim.nbr.pair_capacity > initial_capacity
+        assert sim.contacts.nbr.pair_capacity > initial_capacity
 
 
 K_SHEAR = 100.0  # N/m
@@ -143,7 +143,7 @@ def _sheared_cluster(device, rebuild_every: int | None, steps: int = 60):
     history = []
     for k in range(steps):
         if rebuild_every and k % rebuild_every == rebuild_every - 1:
-            sim._needs_rebuild = True
+            sim.request_rebuild()
         ct = sim.frame().contacts
         order = np.lexsort((ct.j, ct.i))
         history.append((ct.i[order], ct.j[order], ct.force_tangential[order]))
@@ -154,7 +154,7 @@ def _sheared_cluster(device, rebuild_every: int | None, steps: int = 60):
 def test_tangential_history_survives_rebuild(device):
     sim_a, ref = _sheared_cluster(device, None)
     sim_b, got = _sheared_cluster(device, 5)
-    assert sim_b.nbr.builds > sim_a.nbr.builds + 10
+    assert sim_b.contacts.nbr.builds > sim_a.contacts.nbr.builds + 10
     assert all(len(h[0]) == 4 for h in ref)  # the four sides of the square touch throughout (three sheared)
     for (ia, ja, fa), (ib, jb, fb) in zip(ref, got):
         assert np.array_equal(ia, ib) and np.array_equal(ja, jb)

@@ -80,7 +80,7 @@ def test_energy_conserved_in_closed_box(device):
     devs = np.array(devs)
     print(f"energy over {sim.step_count} steps: max |E/E0 - 1| = {np.max(np.abs(devs)):.2e},"
           f" final {devs[-1]:+.2e}; {n_contacts / 100:.1f} contacts per frame,"
-          f" max spring share {spring_energy:.1e}, {sim.nbr.builds} builds")
+          f" max spring share {spring_energy:.1e}, {sim.contacts.nbr.builds} builds")
     assert sim.step_count == 10_000
     assert n_contacts > 100  # the gas does collide (walls and pairs)
     assert np.max(np.abs(devs)) <= 1.0e-3
@@ -100,10 +100,10 @@ def test_momentum_conserved_in_free_cloud(device):
     sc.add_spheres(pts, rng.uniform(0.6 * R, R, n), material="glass", velocities=vel,
                    angular_velocities=rng.normal(0.0, 50.0, (n, 3)))
     sim = Simulation(sc, dt="auto", device=device)
-    m, inertia = sim.np_mass, sim.np_inertia[:, 0]
+    m, inertia = sim.model.host["mass"], sim.model.host["inertia"][:, 0]
 
     def momenta():
-        x, v, w = sim.pos.numpy(), sim.vel.numpy(), sim.omega.numpy()
+        x, v, w = sim.state.pos.numpy(), sim.state.vel.numpy(), sim.state.omega.numpy()
         p = np.sum(m[:, None] * v, axis=0)
         orbital = m[:, None] * np.cross(x, v)
         spin = inertia[:, None] * w

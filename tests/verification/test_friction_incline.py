@@ -53,7 +53,7 @@ def _run(device, mu_r: float, t_end: float, sample_every: int = 10):
     rows = []
     for _ in range(int(round(t_end / sim.dt / sample_every))):
         sim.step(sample_every)
-        x, v, w = sim.pos.numpy()[0], sim.vel.numpy()[0], sim.omega.numpy()[0]
+        x, v, w = sim.state.pos.numpy()[0], sim.state.vel.numpy()[0], sim.state.omega.numpy()[0]
         # rolling downhill (-x, -y) turns the sphere about +z: omega_z R = downhill speed
         rows.append((sim.time, float(np.dot(x, DOWNHILL)), float(np.dot(v, DOWNHILL)), w[2] * R))
     return sim, np.array(rows)

@@ -83,7 +83,7 @@ def test_hertz_impact_duration_and_max_overlap(device, wall):
     t = np.zeros(n_steps)
     d = np.zeros(n_steps)
     for k in range(n_steps):
-        p = sim.pos.numpy()
+        p = sim.state.pos.numpy()
         d[k] = R - p[0, 1] if wall else 2.0 * R - float(np.linalg.norm(p[1] - p[0]))
         t[k] = sim.time
         sim.step()
@@ -93,7 +93,7 @@ def test_hertz_impact_duration_and_max_overlap(device, wall):
     k = int(np.argmax(d))
     a, b, c = d[k - 1], d[k], d[k + 1]  # parabola through three samples: vertex value
     d_peak = b + (a - c) ** 2 / (8.0 * (2.0 * b - a - c))
-    vel = sim.vel.numpy()
+    vel = sim.state.vel.numpy()
     e_meas = vel[0, 1] / V if wall else (vel[1, 0] - vel[0, 0]) / V
     print(f"hertz {'wall' if wall else 'pair'}: d_max {d_peak:.6e} vs {d_max:.6e} ({d_peak / d_max - 1:+.2e}),"
           f" t_c {duration:.6e} vs {t_c:.6e} ({duration / t_c - 1:+.2e}), e {e_meas:.7f}, tol {tol:.1e}")

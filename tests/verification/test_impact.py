@@ -106,7 +106,7 @@ def test_linear_impact_restitution_and_duration(device, e, wall):
         sim.step()
     t_in, t_out = _crossings(np.array(times), np.array(depth))  # exactly one entry and one exit
     assert depth[-1] < 0.0
-    e_meas = _normal_velocity(sim.vel.numpy(), wall) / V  # long after separation: no force, v is exact
+    e_meas = _normal_velocity(sim.state.vel.numpy(), wall) / V  # long after separation: no force, v is exact
     duration = t_out - t_in
     print(f"e={e} {'wall' if wall else 'pair'}: e_meas={e_meas:.8f}"
           f" (rel err {e_meas / e - 1:+.2e}, tol {tol_e:.2e}),"
@@ -135,7 +135,7 @@ def test_restitution_at_auto_dt_over_entry_phases(device, e, wall):
         t_c = math.pi / math.sqrt(K_N / m_star * (1.0 - zeta * zeta))
         sim.step(int((5.0 * dt + 1.5 * t_c) / dt) + 20)
         assert not len(sim.frame().contacts)
-        errs.append(_normal_velocity(sim.vel.numpy(), wall) / V / e - 1.0)
+        errs.append(_normal_velocity(sim.state.vel.numpy(), wall) / V / e - 1.0)
     errs = np.array(errs)
     print(f"auto dt, e={e} {'wall' if wall else 'pair'}: relative restitution errors from {errs.min():+.2e} to"
           f" {errs.max():+.2e}, {np.mean(np.abs(errs) > 0.01):.0%} of phases beyond 1 %")

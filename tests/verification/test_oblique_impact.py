@@ -195,7 +195,7 @@ def _impact(device: str, law: str, e: float, slip: float) -> dict:
         raise AssertionError("the contact did not end")
     assert sim.frame().contacts.i.size == 0
     return dict(dt=dt, ft=np.array(ft), fn=np.array(fn), ut=np.array(ut), d_max=max(depth),
-                v_end=sim.vel.numpy()[0].copy(), w_end=sim.omega.numpy()[0].copy())
+                v_end=sim.state.vel.numpy()[0].copy(), w_end=sim.state.omega.numpy()[0].copy())
 
 
 def _along_slip(run: dict) -> np.ndarray:

@@ -54,7 +54,7 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths(device):
     # during slip: v = v0 - mu g t, omega R = 5/2 mu g t (sign: rolling in +x turns about -z)
     sim.step(int(round(0.5 * t_s / dt)))
     t = sim.time - 0.5 * dt  # the stored velocity is the half-step one
-    v, w = sim.vel.numpy()[0, 0], -sim.omega.numpy()[0, 2]
+    v, w = sim.state.vel.numpy()[0, 0], -sim.state.omega.numpy()[0, 2]
     print(f"mid-slip: v {v:.6f} vs {V0 - MU * G * t:.6f}, omega R {w * R:.6f} vs {2.5 * MU * G * t:.6f}")
     assert v == pytest.approx(V0 - MU * G * t, rel=0.01)
     assert w * R == pytest.approx(2.5 * MU * G * t, rel=0.01)
@@ -64,9 +64,9 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths(device):
     vs, ws, ys = [], [], []
     for _ in range(int(round(period / dt))):
         sim.step()
-        vs.append(sim.vel.numpy()[0, 0])
-        ws.append(-sim.omega.numpy()[0, 2])
-        ys.append(sim.pos.numpy()[0, 1])
+        vs.append(sim.state.vel.numpy()[0, 0])
+        ws.append(-sim.state.omega.numpy()[0, 2])
+        ys.append(sim.state.pos.numpy()[0, 1])
     v_end, w_end = float(np.mean(vs)), float(np.mean(ws))
     print(f"end: v {v_end:.6f} = {v_end / V0:.6f} v0 (5/7 = {5 / 7:.6f}, rel {v_end / (5 / 7 * V0) - 1:+.2e}),"
           f" omega R / v - 1 = {w_end * R / v_end - 1:+.2e}, spread of v {np.ptp(vs) / v_end:.1e}")

@@ -95,7 +95,7 @@ def test_unequal_pair_point_area_and_convention(device):
     # the force on i is -force: the two particles are pushed apart (the same step's accumulated forces)
     sim = _sim(device, big_first, [ri, rj])
     sim.frame()
-    f = sim.force.numpy()
+    f = sim.state.force.numpy()
     np.testing.assert_allclose(f[1], ct.force[0], rtol=1e-14)
     np.testing.assert_allclose(f[0], -ct.force[0], rtol=1e-14)
 

@@ -68,9 +68,9 @@ def test_polygon_interior_contact_equals_plane(device, polygon):
             s.step(100)
         a, b = (sims[k] for k in (polygon, "plane"))
         for name in ("pos", "vel", "omega"):
-            pa, pb = getattr(a, name).numpy(), getattr(b, name).numpy()
+            pa, pb = getattr(a.state, name).numpy(), getattr(b.state, name).numpy()
             np.testing.assert_allclose(pa, pb, rtol=1e-10, atol=1e-10 * np.max(np.abs(pb)))
-    x_end = sims[polygon].pos.numpy()[0]
+    x_end = sims[polygon].state.pos.numpy()[0]
     assert abs(x_end[0]) < HALF and abs(x_end[2]) < HALF  # it stayed over the interior
     assert abs(x_end[1] - R) < 0.1 * R  # resting on it
 
@@ -99,28 +99,28 @@ def test_polygon_edge_and_corner_normal(device, where):
     assert ct.area[0] == pytest.approx(math.pi * (R**2 - s**2), rel=1e-10)
     # the particle is pushed away from the closest point
     sim.step()
-    assert np.dot(sim.vel.numpy()[0], -n) > 0.0
+    assert np.dot(sim.state.vel.numpy()[0], -n) > 0.0
 
 
 def test_sphere_outside_footprint_falls_past(device):
     x0 = [[HALF + 1.05 * R, 2.0 * R, 0.0]]  # 1.05 R beyond the edge: never touches
     sim = Simulation(_scene("polygon", x0, gravity=(0.0, -9.81, 0.0)), dt=2e-5, device=device)
     touched = 0
-    while sim.pos.numpy()[0, 1] > -3.0 * R:
+    while sim.state.pos.numpy()[0, 1] > -3.0 * R:
         touched += len(sim.frame().contacts)
         sim.step(20)
     assert touched == 0
     # free fall: y(t) = y0 - g t^2 / 2 (leapfrog, kick first: y_n = y0 - g dt^2 n (n + 1) / 2)
     n = sim.step_count
-    assert sim.pos.numpy()[0, 1] == pytest.approx(2.0 * R - 9.81 * sim.dt**2 * n * (n + 1) / 2.0, rel=1e-12)
+    assert sim.state.pos.numpy()[0, 1] == pytest.approx(2.0 * R - 9.81 * sim.dt**2 * n * (n + 1) / 2.0, rel=1e-12)
     # 0.95 R beyond the edge it hits the edge, is pushed outwards (tilted normal) and falls past too
     x1 = [[HALF + 0.95 * R, 2.0 * R, 0.0]]
     sim = Simulation(_scene("polygon", x1, gravity=(0.0, -9.81, 0.0)), dt=2e-5, device=device)
     touched = 0
-    while sim.pos.numpy()[0, 1] > -3.0 * R:
+    while sim.state.pos.numpy()[0, 1] > -3.0 * R:
         touched += len(sim.frame().contacts)
         sim.step(5)
-    assert touched > 0 and sim.vel.numpy()[0, 0] > 0.0
+    assert touched > 0 and sim.state.vel.numpy()[0, 0] > 0.0
     # with its centre over the footprint (0.5 R inside the edge) it lands and stays
     x2 = [[HALF - 0.5 * R, 2.0 * R, 0.0]]
     sim = Simulation(_scene("polygon", x2, gravity=(0.0, -9.81, 0.0)), dt=2e-5, device=device)
@@ -128,4 +128,4 @@ def test_sphere_outside_footprint_falls_past(device):
     ct = sim.frame().contacts
     assert len(ct) == 1
     np.testing.assert_allclose(ct.normal[0], [0.0, -1.0, 0.0], atol=1e-12)
-    assert sim.pos.numpy()[0, 1] == pytest.approx(R, rel=0.01)
+    assert sim.state.pos.numpy()[0, 1] == pytest.approx(R, rel=0.01)
