@@ -1,8 +1,9 @@
 """Broad phase: a dense cell grid and a half Verlet list (CSR) with a skin; contact history carried over rebuilds.
 
-Why written here rather than ``wp.HashGrid``: measured on this project's CPU (shared/notes/warp-cpu-measurements.md)
-a cell list written as plain Warp kernels (count with atomics, scan, scatter) builds the neighbour list 2-3x faster
-than ``wp.HashGrid`` queries, and a Verlet list reused over many steps beats a per-step grid query by 4-5x.
+Why written here rather than ``wp.HashGrid``: measured on this project's CPU (benchmarks/README.md, "Warp CPU
+measurements"), a cell list written as plain Warp kernels (count with atomics, scan, scatter) builds the neighbour
+list 2-3x faster than ``wp.HashGrid`` queries, and a Verlet list reused over many steps beats a per-step grid query
+by 4-5x.
 
 Build (cost linear in N):
 1. each active particle gets a cell of a dense grid of side ``h = 2 r_max + skin`` over the domain box (cells

@@ -1,8 +1,8 @@
 """The sphere contact kernels: pair geometry -> contact law -> accumulation, one pass over the Verlet list, and
 one pass over the walls.
 
-Why fused: the pair-force pass is most of a DEM step (shared/notes/warp-cpu-measurements.md: about 86 %), and
-writing the geometry to memory only to read it back in a second kernel costs a pass over every contact. The
+Why fused: the pair-force pass is most of a DEM step (about 86 %: benchmarks/README.md, "Warp CPU measurements"),
+and writing the geometry to memory only to read it back in a second kernel costs a pass over every contact. The
 physics still lives in pure functions (``collide.geometry`` for the geometry, ``laws.spheres`` for the law); this
 kernel only gathers, calls them and scatters. Data flows one way: the model and state are read, the history of
 each contact is updated in place, forces and torques are accumulated into the state's accumulators.

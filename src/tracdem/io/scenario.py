@@ -25,7 +25,7 @@ Conventions (tested in ``tests/io/test_scenario.py``):
   ``(simulation.seed, lattice.seed, group index)``; an inlet's generator likewise combines ``simulation.seed``,
   its own ``seed`` and its index (the simulation does that).
 - ``friction_static`` and ``friction_kinetic``: where only one is given, the other takes its value (the paper
-  gives only kinetic coefficients for particle pairs; physics.md: mu_s = mu_k where only one is given).
+  gives only kinetic coefficients for particle pairs; docs/physics.md, "Parameters").
 - Polyhedra: a particle group with ``shape = "<name>"`` makes convex polyhedra of that ``[[shapes]]`` entry
   (``Scene.add_polyhedra``); ``positions`` are centroids, the bounding radius comes from the shape (``radius`` is
   refused). ``orientations`` (quaternions [x, y, z, w], normalised on loading) rotate the shape *as given in the

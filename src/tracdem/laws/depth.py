@@ -1,5 +1,5 @@
-"""The equivalent-depth law for polyhedra (docs/physics.md, "Polyhedra"): ``F_n = k_n V / A - c_n v_n`` (the
-equivalent depth V / A; k_n, k_t in N/m). The ``@wp.func`` evaluation is
+"""The equivalent-depth law for polyhedra (docs/physics.md, "Polyhedra: equivalent-depth law"):
+``F_n = k_n V / A - c_n v_n`` (the equivalent depth V / A; k_n, k_t in N/m). The ``@wp.func`` evaluation is
 ``tracdem.laws.polyhedra.polyhedron_contact_law``."""
 
 from tracdem.laws.base import POLYHEDRON_PAIRS, Law

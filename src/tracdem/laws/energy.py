@@ -1,7 +1,7 @@
-"""The energy-conserving law for polyhedra (after Feng 2021; docs/physics.md, "Polyhedra"): force and torques
-from the potential ``W(V) = k_v V^2 / (2 A_ref)``, so that with e = 1 and mu = 0 the energy is conserved for any
-contact kind. The ``@wp.func`` evaluation is ``tracdem.laws.polyhedra.polyhedron_contact_law`` (total force) with
-the conservative torques applied in ``tracdem.collide.polyhedra``."""
+"""The energy-conserving law for polyhedra (after Feng 2021; docs/physics.md, "Polyhedra: energy-conserving law"):
+force and torques from the potential ``W(V) = k_v V^2 / (2 A_ref)``, so that with e = 1 and mu = 0 the energy is
+conserved for any contact kind. The ``@wp.func`` evaluation is ``tracdem.laws.polyhedra.polyhedron_contact_law``
+(total force) with the conservative torques applied in ``tracdem.collide.polyhedra``."""
 
 from tracdem.laws.base import POLYHEDRON_PAIRS, Law
 from tracdem.laws.volume import largest_face_area

@@ -5,12 +5,14 @@ relative motion, stiffnesses and history; conventions as in ``tracdem.laws.spher
 from i to j; SI units).
 
 Coulomb limit and rolling cap use ``F_n+``, not ``|F_n|``: the unclamped normal force turns attractive at the end
-of a damped contact (the damping outgrows the spring as the overlap closes, physics.md), and an attractive force
+of a damped contact (the damping outgrows the spring as the overlap closes; docs/physics.md, "Damping from the
+restitution coefficient"), and an attractive force
 presses nothing together, so it carries no friction; ``|F_n|`` there gave friction (and rolling torque) where none
 belongs: on an oblique impact sliding throughout, 3 % (e = 0.5) and 9 % (e = 0.2) more tangential impulse than
 ``mu`` times the compressive normal impulse (tests/verification/test_oblique_impact.py).
 
-Tangential (physics.md): the stored elastic displacement ``xi`` (m) is rotated into the current tangent plane
+Tangential (docs/physics.md, "Tangential friction"): the stored elastic displacement ``xi`` (m) is rotated into
+the current tangent plane
 keeping its length (projected, then scaled by ``1 / sqrt(1 - x)``, ``x = (xi . n)^2 / |xi|^2``; for the usual
 ``x < 1e-4`` by the series ``1 + x/2 + 3x^2/8 + 5x^3/16``, exact to rounding and without a square root and a
 second division: 1-3 % of a settled sphere bed's step), incremented by ``v_t dt``; ``F_t = -k_t xi - c_t v_t``; if

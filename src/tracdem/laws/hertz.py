@@ -1,5 +1,5 @@
 """Hertz-Mindlin law for spheres (Di Renzo & Di Maio 2004, as LIGGGHTS ``hertz``; docs/physics.md,
-"Hertz-Mindlin"): ``F_n = 4/3 E* sqrt(R*) d^1.5 - c_n v_n``, ``k_t = 8 G* sqrt(R* d)``, damping from the
+"Spheres: Hertz-Mindlin"): ``F_n = 4/3 E* sqrt(R*) d^1.5 - c_n v_n``, ``k_t = 8 G* sqrt(R* d)``, damping from the
 restitution. E* and G* come from the two materials' E and nu (a wall without a material is rigid). The stiffness
 grows with the overlap, so ``dt = "auto"`` takes a tenth of the Rayleigh time. The ``@wp.func`` evaluation is
 ``tracdem.laws.spheres.sphere_contact_law``."""

@@ -1,4 +1,4 @@
-"""Contact laws for convex polyhedra, pure ``@wp.func`` of the overlap geometry (physics.md, "Polyhedra").
+"""Contact laws for convex polyhedra, pure ``@wp.func`` of the overlap geometry (docs/physics.md, "Contact laws").
 
 Inputs: overlap volume V (m^3), contact area A = |S| (m^2), unit normal n = S / |S| from i towards j, the
 velocity of j's material point at the overlap centroid minus i's (m/s), ``w_rel = omega_j - omega_i``, histories.

@@ -7,9 +7,10 @@ tangential displacement (m), a 3-vector kept per contact.
 
 Normal, linear spring-dashpot (LSD): ``F_n = k_n d - c_n (v_rel . n)``, ``c_n = 2 zeta sqrt(k_n m*)``,
 ``zeta = -ln e / sqrt(pi^2 + ln^2 e)``: an isolated normal impact rebounds with restitution e, duration
-``pi / sqrt(k_n/m* (1 - zeta^2))``. No clamp of the (possibly attractive) damping force (physics.md); friction
-and rolling resistance see only its compressive part ``F_n+ = max(F_n, 0)`` (an attractive force at the end of a
-damped contact presses nothing together, so it carries no friction; ``|F_n|`` gave friction there).
+``pi / sqrt(k_n/m* (1 - zeta^2))``. No clamp of the (possibly attractive) damping force (docs/physics.md,
+"Damping from the restitution coefficient"); friction and rolling resistance see only its compressive part
+``F_n+ = max(F_n, 0)`` (an attractive force at the end of a damped contact presses nothing together, so it
+carries no friction; ``|F_n|`` gave friction there).
 
 Normal, Hertz-Mindlin (Di Renzo & Di Maio 2004, as in LIGGGHTS ``hertz``): ``F_n = 4/3 E* sqrt(R*) d^1.5
 - c_n (v_rel . n)``, ``c_n = -2 sqrt(5/6) beta sqrt(S_n m*)``, ``S_n = 2 E* sqrt(R* d)``,

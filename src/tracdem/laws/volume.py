@@ -1,4 +1,5 @@
-"""The overlap-volume law for polyhedra (the traction-chain paper's law; docs/physics.md, "Polyhedra"):
+"""The overlap-volume law for polyhedra (the traction-chain paper's law; docs/physics.md, "Polyhedra: overlap-volume
+law"):
 ``F_n = k_v V - c_n v_n`` along the vector-area normal at the overlap centroid, effective stiffnesses ``k_v A``
 and ``k_t,v A`` (k_v, k_t,v in N/m^3). The ``@wp.func`` evaluation is
 ``tracdem.laws.polyhedra.polyhedron_contact_law``."""

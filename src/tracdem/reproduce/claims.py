@@ -1,9 +1,9 @@
 """Claims of the paper as numbers, and what a reproduced case returns.
 
-A ``Claim`` is one statement of the paper (or of ``shared/spec/paper-scenarios.md``) with what this code measured
-and whether the statement holds: ``holds`` is True or False for a check, None for a value that is only reported
-(context for the reader, no verdict). A case's ``check(measured, quick)`` turns a dictionary of measured numbers
-into claims, so that a check can be fed a perturbed result and shown to fail (tests/reproduce).
+A ``Claim`` is one statement of the paper (or of docs/reproduction.md, "The paper's scenarios") with what this
+code measured and whether the statement holds: ``holds`` is True or False for a check, None for a value that is
+only reported (context for the reader, no verdict). A case's ``check(measured, quick)`` turns a dictionary of
+measured numbers into claims, so that a check can be fed a perturbed result and shown to fail (tests/reproduce).
 
 The constructors below cover the kinds of claims the cases make:
 

@@ -1,4 +1,4 @@
-"""Septenary system (paper 4.2.2; paper-scenarios.md section 2), from scenarios/septenary.toml.
+"""Septenary system (paper 4.2.2; docs/reproduction.md, "The paper's scenarios", 2), from scenarios/septenary.toml.
 
 Seven 50 mm aluminium cubes (3.375 N each) released one every 0.25 s from 450 mm with -1 m/s, random
 orientations, into a 100 mm x 100 mm container; settled at 3 s. Paper: "The largest force in the force chain

@@ -1,6 +1,6 @@
-"""Cubes in the slide box: the 1150-cube filling (paper figure "force_traction_chains"; paper-scenarios.md 3b,
-scenarios/cubes-slide-box.toml) and the large network of 2000 cubes over 5 s (paper 4.2.3; paper-scenarios.md
-3c, scenarios/large-network.toml).
+"""Cubes in the slide box: the 1150-cube filling (paper figure "force_traction_chains",
+scenarios/cubes-slide-box.toml) and the large network of 2000 cubes over 5 s (paper 4.2.3,
+scenarios/large-network.toml); the scenarios as fixed in docs/reproduction.md, "The paper's scenarios", 3b and 3c.
 
 Both compare force and traction over the particle-particle contacts of a frame (``runner.network_measures``):
 the contact with the largest force against the one with the largest traction, the Spearman correlation and

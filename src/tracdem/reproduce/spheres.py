@@ -1,5 +1,5 @@
-"""The four sphere cases in the slide box (paper 4.1; paper-scenarios.md sections 3 and 3a), from
-scenarios/spheres-{conservative,damped-frictionless,undamped-frictional,damped-frictional}.toml.
+"""The four sphere cases in the slide box (paper 4.1; docs/reproduction.md, "The paper's scenarios", 3 and 3a),
+from scenarios/spheres-{conservative,damped-frictionless,undamped-frictional,damped-frictional}.toml.
 
 1150 spheres (d = 14 mm, rho = 2000 kg/m^3, k_n = 5000 N/m, k_t = 2500 N/m) inserted over the first second, run
 for 1 s. Paper: in the conservative case (particle-particle mu = 0, e = 1) the traction network is constant,
@@ -7,7 +7,8 @@ about 0.23 MPa (k_n / (pi R) = 0.2274 MPa), and the force and area networks are 
 damping, friction or both the traction network varies.
 
 Measured over the particle-particle contacts of the last frame. The geometric contact area of two equal spheres
-is ``pi (R d - d^2/4)`` (physics.md), so the conservative traction of a contact is ``k_n / (pi (R - d/4))``, within
+is ``pi (R d - d^2/4)`` (docs/physics.md, "Sphere pairs"), so the conservative traction of a contact is
+``k_n / (pi (R - d/4))``, within
 ``d / 4R`` of 0.2274 MPa: the checks are that every contact follows it (to rounding), that the mean is 0.2274 MPa
 within 1 %, and that force and area rank identically (Spearman 1). "Varies": the share of contacts whose
 traction is off ``k_n / (pi (R - d/4))`` by more than 1 % is a majority, and the coefficient of variation of the

@@ -1,5 +1,5 @@
-"""Binary cube stacks (paper 4.2.1; shared/spec/paper-scenarios.md section 1): the paper's "unit tests for DEM
-codes", from scenarios/binary-stack-{vertical,overhang,topple}.toml.
+"""Binary cube stacks (paper 4.2.1; docs/reproduction.md, "The paper's scenarios", 1): the paper's "unit tests
+for DEM codes", from scenarios/binary-stack-{vertical,overhang,topple}.toml.
 
 Two 10 mm cubes, density 1000 kg/m^3 (weight W = 0.00981 N each), on a floor; the top cube shifted by 0, 2.5 and
 5.0 mm along x. Paper (quasi-static): the cube-cube contact carries 0.00981 N; its mean traction is 98.1 Pa on

@@ -1,11 +1,11 @@
 """Overlap geometry of convex polyhedra (pair, and polyhedron against a wall half-space), as ``@wp.func``.
 
-Quantities (shared/spec/physics.md, "Polyhedra"): the overlap polyhedron ``P = i ∩ j``, its volume V (m^3), its
-centroid (m) and the vector area ``S = sum over the faces f of P lying on the surface of i of area_f n_f`` (m^2,
-n_f the outward unit normal of i). ``A = |S|`` is the contact area and ``S / |S|`` the contact normal, from i
-towards j. The surface of P is closed, so ``S = -(the same sum over the faces of P lying on j)``; and
-``S = -dV/dt_j = +dV/dt_i``: S is the gradient of V with respect to a translation of *i* (a translation of j
-by dt along S reduces V by |S| |dt|; physics.md's "gradient w.r.t. a translation of j" holds up to the sign).
+Quantities (docs/physics.md, "Polyhedra: the overlap polyhedron"): the overlap polyhedron ``P = i ∩ j``, its
+volume V (m^3), its centroid (m) and the vector area ``S = sum over the faces f of P lying on the surface of i of
+area_f n_f`` (m^2, n_f the outward unit normal of i). ``A = |S|`` is the contact area and ``S / |S|`` the contact
+normal, from i towards j. The surface of P is closed, so ``S = -(the same sum over the faces of P lying on j)``;
+and ``S = -dV/dt_j = +dV/dt_i``: S is the gradient of V with respect to a translation of *i* (a translation of j
+by dt along S reduces V by |S| |dt|).
 
 Frames: everything is computed in the body frame of i. The caller passes j's centroid and orientation relative to
 i (``rel_pos = R_i^T (x_j - x_i)``, ``rel_rot = q_i^* q_j``) and gets the centroid and S in i's frame.
