@@ -85,31 +85,6 @@ def _take_recent(entries: list, match: Callable[[Any], bool], make: Callable[[],
     return hit
 
 
-@wp.kernel
-def _insert_particles(
-    ids: wp.array(dtype=wp.int32),
-    new_pos: wp.array(dtype=Vec3),
-    new_vel: wp.array(dtype=Vec3),
-    new_quat: wp.array(dtype=Quat),
-    active: wp.array(dtype=wp.int32),
-    pos: wp.array(dtype=Vec3),
-    vel: wp.array(dtype=Vec3),
-    omega: wp.array(dtype=Vec3),
-    vel_pred: wp.array(dtype=Vec3),
-    omega_pred: wp.array(dtype=Vec3),
-    quat: wp.array(dtype=Quat),
-):
-    k = wp.tid()
-    i = ids[k]
-    pos[i] = new_pos[k]
-    vel[i] = new_vel[k]
-    vel_pred[i] = new_vel[k]
-    omega[i] = Vec3(Real(0.0), Real(0.0), Real(0.0))
-    omega_pred[i] = Vec3(Real(0.0), Real(0.0), Real(0.0))
-    quat[i] = new_quat[k]
-    active[i] = 1
-
-
 @dataclass
 class Progress:
     """What a progress callback receives."""

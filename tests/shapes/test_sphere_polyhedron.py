@@ -377,7 +377,6 @@ def test_touch_and_depth(device, packed):
     """Sphere of radius R at a centre above a face: touches when dist < R with depth R - dist (cube, axis-aligned,
     known numbers)."""
     k = 0
-    shape = SHAPES[k][1]
     half = 5 * MM
     pts = np.array([[0.0, 0.0, half + 1 * MM], [half + 1 * MM, half + 1 * MM, 0.0],
                     [half + 1 * MM, half + 2 * MM, half + 2 * MM], [0.0, 0.0, half - 1 * MM]])

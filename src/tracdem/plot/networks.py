@@ -553,11 +553,9 @@ def animation_writer(suffix: str) -> str | None:
     if s in ("mp4", "m4v", "mov", "webm"):
         return "ffmpeg" if shutil.which("ffmpeg") else None
     if s == "gif":
-        try:
-            import PIL  # noqa: F401
-        except ImportError:
-            return None
-        return "pillow"
+        import importlib.util
+
+        return "pillow" if importlib.util.find_spec("PIL") is not None else None
     return None
 
 
