@@ -19,6 +19,7 @@ import warp as wp
 
 from tracdem.collide.polyhedra import POLYHEDRON_CONTACTS
 from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS, near_walls
+from tracdem.core.bundles import BodyArrays, PairList, StateArrays, WallRows, fill
 from tracdem.engine.contacts import Contacts
 from tracdem.engine.model import Model
 from tracdem.engine.state import State
@@ -27,32 +28,38 @@ from tracdem.integrate.rigid import integrate_bodies
 Launch = tuple[object, Callable[[], tuple]]
 
 
+def bundles(model: Model, state: State, contacts: Contacts) -> tuple:
+    """The kernels' array bundles (``tracdem.core.bundles``) of the current arrays: bodies, state, pair list,
+    wall rows."""
+    nbr = contacts.nbr
+    return (fill(BodyArrays(), model), fill(StateArrays(), state),
+            fill(PairList(), nbr, {"start": "start", "count": "count", "j": "j", "hist": "hist", "rhist": "rhist"}),
+            fill(WallRows(), contacts, {"hist": "wall_hist", "rhist": "wall_rhist", "mask": "wall_mask",
+                                        "near": "wall_near"}))
+
+
 def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bool):
     """The contact kernel of the particle pairs (and, for polyhedra and mixed scenes, of the walls)."""
-    m, s, c, nbr = model, state, contacts, contacts.nbr
+    m, c = model, contacts
+    bodies, st, pairs, wrows = bundles(model, state, contacts)
     tables = m.params.tables
     if m.polyhedra:
         return POLYHEDRON_CONTACTS[(m.small_shapes, m.cohesive, m.mixed)], [
-            m.shape, m.shape_table, m.ref_area, m.radius, m.mass, m.inertia, m.material, m.n_materials,
-            tables["polyhedron-polyhedron"], tables["polyhedron-wall"], tables["sphere-sphere"],
-            tables["sphere-polyhedron"], tables["sphere-wall"], m.walls, s.active, s.pos, s.quat, s.vel_pred,
-            s.omega_pred, nbr.start, nbr.count, nbr.j, nbr.hist, nbr.rhist, c.wall_hist, c.wall_rhist, c.wall_mask,
-            c.wall_near, dt, int(m.rolling), 1 if record else 0, c.pair_rec, c.wall_rec, c.pair_kind,
-            c.wall_kind], [s.force, s.torque]
+            bodies, m.shape_table, m.n_materials, tables["polyhedron-polyhedron"], tables["polyhedron-wall"],
+            tables["sphere-sphere"], tables["sphere-polyhedron"], tables["sphere-wall"], m.walls, st, pairs, wrows,
+            dt, int(m.rolling), 1 if record else 0, c.pair_rec, c.wall_rec, c.pair_kind, c.wall_kind], []
     return SPHERE_CONTACTS[(bool(record), m.rolling, m.linear_pairs, m.cohesive)], [
-        m.radius, m.mass, m.inertia, m.material, m.n_materials, tables["sphere-sphere"], s.active, s.pos,
-        s.vel_pred, s.omega_pred, nbr.start, nbr.count, nbr.j, nbr.hist, nbr.rhist, dt, c.pair_rec,
-        m.params.touch], [s.force, s.torque]
+        bodies, m.n_materials, tables["sphere-sphere"], st, pairs, dt, c.pair_rec, m.params.touch], []
 
 
 def _walls(model: Model, state: State, contacts: Contacts, dt: float, record: bool):
     """The sphere-wall kernel, a launch of its own: inside the pair kernel the wall loop slowed the pair loop
     by 30-40 % (settled beds of 1,000-8,000 spheres; ``tracdem.collide.spheres``)."""
-    m, s, c = model, state, contacts
+    m = model
+    bodies, st, _, wrows = bundles(model, state, contacts)
     return SPHERE_WALL_CONTACTS[(bool(record), m.linear_walls, m.cohesive)], [
-        m.radius, m.mass, m.inertia, m.material, m.n_materials, m.params.tables["sphere-wall"], m.walls, s.active,
-        s.pos, s.vel_pred, s.omega_pred, c.wall_hist, c.wall_rhist, c.wall_mask, c.wall_near, dt, c.wall_rec,
-        m.params.touch], [s.force, s.torque]
+        bodies, m.n_materials, m.params.tables["sphere-wall"], m.walls, st, wrows, dt, contacts.wall_rec,
+        m.params.touch], []
 
 
 def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, record: bool) -> list[Launch]:
@@ -67,10 +74,10 @@ def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, 
 def integrate_launch(model: Model, state: State, dt: float, skin: float, max_speed: float) -> Launch:
     """The integrator: leapfrog over every active particle; flags a rebuild when a particle has moved more than
     ``skin / 2`` since the list was built, and a blow-up beyond ``max_speed`` or the sanity box."""
-    m, s = model, state
+    m = model
     return ("integrate", lambda: (integrate_bodies, [
-        m.inv_mass, m.inertia, s.active, m.gravity, dt, 0.5 * skin, max_speed, m.sanity_lo, m.sanity_hi,
-        s.x_ref], [s.pos, s.vel, s.quat, s.omega, s.vel_pred, s.omega_pred, s.force, s.torque, s.flags]))
+        fill(BodyArrays(), m), fill(StateArrays(), state), m.gravity, dt, 0.5 * skin, max_speed, m.sanity_lo,
+        m.sanity_hi], []))
 
 
 def reorder(model: Model, state: State, contacts: Contacts) -> wp.array | None:
