@@ -148,3 +148,37 @@ def _cluster_after_drop(device, k_c):
 def test_cohesive_agglomerate_survives_a_drop_a_loose_one_does_not(device):
     assert _cluster_after_drop(device, 4.0e5) == 12
     assert _cluster_after_drop(device, 0.0) < 12
+
+
+def _hanging_cube(device, k_c, t_end):
+    """A 10 mm cube (volume law, k_v) face up against the underside of a plane, with sjkr cohesion: the overlap is
+    a slab of the face's area A = L^2, so the elastic force is k_v A d and the attraction k_c A whatever d is."""
+    from tracdem.shapes.polyhedron import ConvexPolyhedron
+
+    side, k_v = 0.01, 5.0e7
+    sc = Scene(gravity=(0.0, -G, 0.0))
+    sc.add_material("stone", density=2000.0)
+    law = ContactModel(model="volume", k_n=k_v, restitution=0.3, friction_static=0.5,
+                       cohesion={"model": "sjkr", "energy_density": k_c})
+    sc.set_contact("particle-particle", law)
+    sc.set_contact("particle-wall", law)
+    sc.add_plane((0.0, 0.0, 0.0), (0.0, -1.0, 0.0))
+    sc.add_polyhedra(ConvexPolyhedron.cube(side), [[0.0, -(0.5 * side - 1e-6), 0.0]], material="stone")
+    sim = Simulation(sc, device=device)
+    sim.step(int(round(t_end / sim.dt)))
+    return sim, side, k_v
+
+
+def test_cube_hangs_when_k_c_a_exceeds_its_weight_and_falls_when_not(device):
+    weight = 2000.0 * 0.01**3 * G  # 0.0196 N: k_c A > m g for k_c above 196 J/m^3
+    sim, side, k_v = _hanging_cube(device, 400.0, 0.2)
+    area = side * side
+    ct = sim.frame().contacts
+    assert len(ct) == 1
+    d_eq = (400.0 * area - weight) / (k_v * area)  # k_v A d = k_c A - m g
+    assert float(ct.depth[0]) == pytest.approx(d_eq, rel=1e-6)
+    assert float(ct.area[0]) == pytest.approx(area, rel=1e-9)
+    np.testing.assert_allclose(np.asarray(ct.force[0]), [0.0, -weight, 0.0], rtol=1e-6, atol=1e-9 * weight)
+    sim, *_ = _hanging_cube(device, 150.0, 0.05)
+    assert float(sim.by_id("pos")[0, 1]) < -0.005 - 0.25 * 0.5 * G * 0.05**2  # fell away from the plane
+    assert len(sim.frame().contacts) == 0
