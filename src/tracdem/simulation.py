@@ -85,6 +85,11 @@ def _take_recent(entries: list, match: Callable[[Any], bool], make: Callable[[],
     return hit
 
 
+def _on_schedule(step: int, every: float) -> bool:
+    """``step`` is the step nearest a multiple k * ``every`` (a float number of steps, >= 1)."""
+    return int(round(round(step / every) * every)) == step
+
+
 @dataclass
 class Progress:
     """What a progress callback receives."""
@@ -151,6 +156,11 @@ class Simulation:
                 raise ScenarioError("simulation.dt", f"must be a number of seconds or 'auto', got {dt!r}")
             dt = auto
             if output_interval:
+                if not float(output_interval) >= auto:
+                    raise ScenarioError("simulation.output_interval",
+                                        f"{float(output_interval):.4g} s is shorter than the time step dt = 'auto' = "
+                                        f"{auto:.4g} s (a frame every step would be the most); give an "
+                                        f"output_interval of at least {auto:.4g} s, or an explicit dt")
                 # shorten the step so that output frames fall on whole steps at exact multiples of the interval
                 dt = float(output_interval) / math.ceil(float(output_interval) / auto - 1e-9)
         dt = float(dt)
@@ -545,10 +555,19 @@ class Simulation:
         stays readable, and the exception is re-raised.
         """
         steps_total = int(round(float(until) / self.dt))
-        if output_interval is not None and not output_interval > 0:
-            raise ScenarioError("simulation.output_interval", f"must be > 0, got {output_interval!r}")
-        out_every = max(1, int(round(output_interval / self.dt))) if output_interval else max(1, steps_total)
-        ckpt_every = max(1, int(round(checkpoint_interval / self.dt))) if checkpoint_interval else out_every
+        for key, value in (("output_interval", output_interval), ("checkpoint_interval", checkpoint_interval)):
+            if value is None:
+                continue
+            if not value > 0:
+                raise ScenarioError(f"simulation.{key}", f"must be > 0, got {value!r}")
+            if value < self.dt * (1.0 - 1e-9):
+                raise ScenarioError(f"simulation.{key}", f"{value:.4g} s is shorter than the time step dt = "
+                                    f"{self.dt:.4g} s (at most one {'frame' if key[0] == 'o' else 'checkpoint'} a "
+                                    f"step); give at least {self.dt:.4g} s")
+        # frames and checkpoints at the steps nearest the multiples of their intervals (no drift when dt does not
+        # divide the interval), and the last step
+        out_steps = float(output_interval) / self.dt if output_interval else float(max(1, steps_total))
+        ckpt_steps = float(checkpoint_interval) / self.dt if checkpoint_interval else out_steps
         writer = vtk_writer = None
         if out_dir is not None:
             from tracdem.io.results import ResultsWriter
@@ -576,10 +595,11 @@ class Simulation:
         try:
             while True:
                 s = self.step_count
-                if writer is not None and s % ckpt_every == 0 and not self._forces_done and not (resume and first):
+                if writer is not None and _on_schedule(s, ckpt_steps) and not self._forces_done \
+                        and not (resume and first):
                     self.save_checkpoint(out_dir / CHECKPOINT_NAME)
                 first = False
-                record = writer is not None and (s % out_every == 0 or s >= steps_total)
+                record = writer is not None and (_on_schedule(s, out_steps) or s >= steps_total)
                 if not record and s < steps_total:
                     self._advance()
                 elif not self._forces_done:
