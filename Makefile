@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/tracdem run scenarios/demo-cubes-slide-box.toml --out out/demo
+	$(BIN)/tracdem run scenarios/demo-cubes-slide-box.toml --out out/demo --overwrite
 	$(BIN)/tracdem networks out/demo
 	$(BIN)/tracdem stats out/demo
 	$(BIN)/tracdem report out/demo

@@ -267,3 +267,115 @@ def test_scenario_device_without_cuda_exits_2(tmp_path: Path):
     assert result.exit_code == 2 and "simulation.device" in result.output
     assert invoke("run", path, "--out", tmp_path / "out", "--device", "cpu", "--until", "0.001",
                   "--no-vtk").exit_code == 0
+
+
+# ---- results folders: one writer at a time, no silent mixing with an earlier run ------------------------------
+def _child_env() -> dict[str, str]:
+    import os
+
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = dict(os.environ, COLUMNS="200")
+    env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+def _tracdem(*args, **popen):
+    """``tracdem ARGS`` in a child process (Popen with ``popen``, else run with a 60 s limit)."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "tracdem.cli", *map(str, args)]
+    if popen:
+        return subprocess.Popen(cmd, text=True, env=_child_env(), **popen)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=_child_env())
+
+
+def test_second_run_into_a_running_folder_is_refused(tmp_path: Path):
+    """Two `tracdem run` into one --out: the second is refused at once (exit 2, the folder and the first run's
+    pid named), and the first carries on undisturbed: its results are complete and readable."""
+    import signal
+    import subprocess
+    import time
+
+    from tracdem.io.results import LOCK_FILENAME, open_results, writer_holder
+
+    first_text = SMALL.replace("end_time = 0.01", "end_time = 1.0")  # minutes: it is interrupted below
+    second_text = SMALL.replace("eight spheres in a box", "the second run")
+    out = tmp_path / "out"
+    first = _tracdem("run", write(tmp_path, first_text, "first.toml"), "--out", out, "--no-vtk", "--device", "cpu",
+                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while not (writer_holder(out) and (out / "results.h5").exists()):
+            assert first.poll() is None, first.communicate()
+            assert time.monotonic() < deadline, "the first run did not start within 60 s"
+            time.sleep(0.1)
+        assert writer_holder(out)["pid"] == first.pid
+        second = _tracdem("run", write(tmp_path, second_text, "second.toml"), "--out", out, "--no-vtk")
+        assert second.returncode == 2, second.stdout + second.stderr
+        assert f"error: {out}: another tracdem run (pid {first.pid}" in second.stderr
+        assert "Traceback" not in second.stderr and "done" not in second.stdout
+        assert first.poll() is None, "the first run is still running"
+        assert (out / "scenario.toml").read_text() == first_text
+        first.send_signal(signal.SIGINT)  # Ctrl-C: the first run closes its files (exit 130)
+        _, err = first.communicate(timeout=60)
+        assert first.returncode == 130, err
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.wait()
+    assert not (out / LOCK_FILENAME).exists()
+    with open_results(out) as res:
+        assert len(res) >= 1 and np.all(np.diff(res.steps) > 0) and res.writer is None
+        res.verify()
+        assert "eight spheres in a box" in res.scenario_toml
+    result = invoke("info", out)
+    assert result.exit_code == 0 and "eight spheres in a box" in result.output
+
+
+def test_run_into_an_earlier_run_needs_overwrite(tmp_path: Path):
+    """A run into a folder holding an earlier run is refused (nothing touched); --overwrite clears the earlier
+    run's outputs (its VTK frames included) and leaves other files alone."""
+    import hashlib
+
+    path = write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    result = invoke("run", path, "--out", out, "--device", "cpu")
+    assert result.exit_code == 0, result.output
+    n_vtk = len(list((out / "vtk").glob("particles_*.vtu")))
+    assert n_vtk >= 3
+    stale = out / "vtk" / "particles_000099.vtu"  # a frame of a longer earlier run
+    stale.write_text("old")
+    (out / "networks").mkdir()
+    (out / "networks" / "networks_00099_force.png").write_text("old")
+    (out / "stats.csv").write_text("old")
+    (out / "notes.txt").write_text("mine")
+    digest = hashlib.sha256((out / "results.h5").read_bytes()).hexdigest()
+    listing = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+
+    result = invoke("run", write(tmp_path, SMALL.replace("end_time = 0.01", "end_time = 0.005"), "short.toml"),
+                    "--out", out, "--device", "cpu")
+    assert result.exit_code == 2
+    assert f"error: {out}: holds the results of an earlier run" in result.output
+    assert "--overwrite" in result.output and f"tracdem resume {out}" in result.output
+    assert "Traceback" not in result.output
+    assert sorted(str(p.relative_to(out)) for p in out.rglob("*")) == listing
+    assert hashlib.sha256((out / "results.h5").read_bytes()).hexdigest() == digest
+
+    result = invoke("run", tmp_path / "short.toml", "--out", out, "--device", "cpu", "--overwrite")
+    assert result.exit_code == 0, result.output
+    assert not stale.exists() and not (out / "networks").exists() and not (out / "stats.csv").exists()
+    assert (out / "notes.txt").read_text() == "mine"
+    assert len(list((out / "vtk").glob("particles_*.vtu"))) == 2  # t = 0, 0.005: only the new run's frames
+    from tracdem.io.vtk import read_pvd
+
+    assert len(read_pvd(out / "particles.pvd")) == 2
+    from tracdem.io.results import open_results
+
+    with open_results(out) as res:
+        assert len(res) == 2 and float(res.times[-1]) == pytest.approx(0.005, abs=1e-4)
+
+    result = invoke("resume", out, "--until", "0.01")  # resuming into the folder needs no option
+    assert result.exit_code == 0, result.output
+    with open_results(out) as res:
+        assert float(res.times[-1]) == pytest.approx(0.01, abs=1e-4)

@@ -1,13 +1,18 @@
 """The ``tracdem`` command line: a thin layer over ``load_scenario``, ``Simulation`` and ``open_results``.
 
-    tracdem run SCENARIO [--out DIR] [--device cpu|cuda] [--until T] [--force-dt] [--no-vtk]
+    tracdem run SCENARIO [--out DIR] [--overwrite] [--device cpu|cuda] [--until T] [--force-dt] [--no-vtk]
     tracdem resume DIR [--until T] [--device cpu|cuda]
-    tracdem info DIR
+    tracdem info DIR [--quick]
 
 Exit codes: 0 done; 1 the simulation blew up (the message names the step, the particle and the last good
-frame); 2 the scenario or a command-line value is invalid (``error: <field>: <message>``, no traceback);
-130 interrupted with Ctrl-C (the simulation has closed its files; every finished frame is readable and
-``tracdem resume DIR`` continues from the last checkpoint).
+frame); 2 the scenario or a command-line value is invalid (``error: <field>: <message>``, no traceback), the
+results folder is being written by another run or holds an earlier run (``run`` without ``--overwrite``), or a
+results or checkpoint file is damaged (truncated, corrupt: the message names the file); 130 interrupted with
+Ctrl-C (the simulation has closed its files; every finished frame is readable and ``tracdem resume DIR``
+continues from the last checkpoint).
+
+A run holds ``DIR/.tracdem.lock`` while it writes (``tracdem.io.results.prepare_results_folder``): a second
+``run`` or ``resume`` into DIR is refused at once, and readers open the file in SWMR mode only while it is held.
 """
 
 from __future__ import annotations
@@ -116,6 +121,42 @@ class _ProgressBar:
             self.progress.update(self.task, total=p.end_time, completed=p.time, **fields)
 
 
+def _fail_folder(e: Exception, out_dir: Path) -> typer.Exit:
+    """``error: DIR: ...`` for a results folder that is busy or holds an earlier run."""
+    from tracdem.io.results import ResultsFolderBusy, ResultsFolderNotEmpty, describe_holder
+
+    if isinstance(e, ResultsFolderBusy):
+        return _fail(str(out_dir), f"another tracdem run ({describe_holder(e.holder)}) is writing to this results "
+                                   f"folder; nothing was changed. Wait for it to finish, or use another --out")
+    if isinstance(e, ResultsFolderNotEmpty):
+        return _fail(str(out_dir), f"holds the results of an earlier run ({', '.join(e.found)}); nothing was "
+                                   f"changed. Use --overwrite to replace them, 'tracdem resume {out_dir}' to "
+                                   f"continue that run, or another --out")
+    return _fail(str(out_dir), str(e))
+
+
+def _fail_damaged(e: Exception, what: Path) -> typer.Exit:
+    """``error: FILE: damaged file: ...`` (``DamagedResultsError``) or ``error: DIR: no readable results file``."""
+    from tracdem.io.results import DamagedResultsError
+
+    if isinstance(e, DamagedResultsError):
+        return _fail(str(e.path), f"damaged file: {e.reason}")
+    if isinstance(e, FileNotFoundError):
+        return _fail(str(what), f"no readable results file ({e})")
+    return _fail(str(what), str(e))
+
+
+def _probe(results: Path, *, full: bool = False) -> None:
+    """Check the results file in a child process (a crash or hang of HDF5 on corrupt bytes cannot take this
+    process with it); exit 2 naming the file when it is missing or damaged."""
+    from tracdem.io.results import probe_results
+
+    try:
+        probe_results(results, full=full)
+    except OSError as e:  # FileNotFoundError, DamagedResultsError
+        raise _fail_damaged(e, results) from None
+
+
 def _simulate(sim: Any, until: float, out_dir: Path, scenario: Any, *, vtk: bool, resume: bool) -> None:
     """Run ``sim`` to ``until`` with a progress bar; map blow-ups and Ctrl-C to exit codes 1 and 130."""
     console = _out()
@@ -130,6 +171,14 @@ def _simulate(sim: Any, until: float, out_dir: Path, scenario: Any, *, vtk: bool
     except SimulationBlowUp as e:
         _err().print(Text(f"error: {e}", style="bold red"), soft_wrap=True)
         raise typer.Exit(1) from None
+    except Exception as e:
+        from tracdem.io.results import DamagedResultsError, ResultsFolderError
+
+        if isinstance(e, ResultsFolderError):
+            raise _fail_folder(e, out_dir) from None
+        if isinstance(e, DamagedResultsError):
+            raise _fail(str(e.path), f"damaged file: {e.reason}; nothing more was written") from None
+        raise
     except KeyboardInterrupt:
         t = getattr(bar.last, "time", None)
         at = "" if t is None else f" at t = {t:.6g} s"
@@ -152,8 +201,16 @@ def run(
     force_dt: Annotated[bool, typer.Option("--force-dt",
                                            help="run with dt even above the stability limit")] = False,
     no_vtk: Annotated[bool, typer.Option("--no-vtk", help="do not write VTK/PVD files")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace the outputs of an earlier run in the "
+                                            "results folder (results.h5, checkpoint.h5, scenario.toml, vtk/, "
+                                            "*.pvd, networks/, stats.csv, report.html)")] = False,
 ) -> None:
-    """Run a scenario: results.h5, VTK files and checkpoints in the results folder."""
+    """Run a scenario: results.h5, VTK files and checkpoints in the results folder.
+
+    A folder that holds an earlier run is refused unless --overwrite (or continue it with tracdem resume); a
+    folder another run is writing to is refused.
+    """
+    from tracdem.io.results import ResultsFolderError, check_results_folder, prepare_results_folder
     from tracdem.io.scenario import load_scenario
 
     try:
@@ -162,6 +219,11 @@ def run(
         raise _fail_scenario(e) from None
     until = _check_until(until)
     device = _check_device(device) or _check_device(sc.run.device, "simulation.device")
+    out_dir = out if out is not None else Path("out") / scenario.stem
+    try:  # refuse at once, before the simulation is set up (this creates nothing)
+        check_results_folder(out_dir, overwrite=overwrite, resume=False)
+    except ResultsFolderError as e:
+        raise _fail_folder(e, out_dir) from None
 
     _quiet_warp()
     from tracdem.simulation import Simulation
@@ -172,17 +234,20 @@ def run(
                          sort_every=sc.run.sort_every)
     except ScenarioError as e:
         raise _fail_scenario(e) from None
-    out_dir = out if out is not None else Path("out") / scenario.stem
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "scenario.toml").write_text(sc.text, encoding="utf-8")
-    end = sc.run.end_time if until is None else until
-    limit = getattr(sim, "dt_limit", None)
-    _out().print(f"{sc.title or scenario.name}: {sc.scene.capacity:,} particles (max), "
-                 f"{len(sc.scene.walls)} walls, "
-                 f"dt = {sim.dt:.4g} s{' (auto)' if sc.run.dt == 'auto' else ''}"
-                 f"{'' if limit is None else f', stability limit {limit:.4g} s'}, device {device}, "
-                 f"until t = {end:g} s -> {out_dir}")
-    _simulate(sim, end, out_dir, sc, vtk=sc.run.vtk and not no_vtk, resume=False)
+    try:  # the lock is held from here to the end of the run; --overwrite clears only once it is held
+        lock = prepare_results_folder(out_dir, overwrite=overwrite, resume=False)
+    except ResultsFolderError as e:
+        raise _fail_folder(e, out_dir) from None
+    with lock:
+        (out_dir / "scenario.toml").write_text(sc.text, encoding="utf-8")
+        end = sc.run.end_time if until is None else until
+        limit = getattr(sim, "dt_limit", None)
+        _out().print(f"{sc.title or scenario.name}: {sc.scene.capacity:,} particles (max), "
+                     f"{len(sc.scene.walls)} walls, "
+                     f"dt = {sim.dt:.4g} s{' (auto)' if sc.run.dt == 'auto' else ''}"
+                     f"{'' if limit is None else f', stability limit {limit:.4g} s'}, device {device}, "
+                     f"until t = {end:g} s -> {out_dir}")
+        _simulate(sim, end, out_dir, sc, vtk=sc.run.vtk and not no_vtk, resume=False)
 
 
 @app.command()
@@ -195,6 +260,7 @@ def resume(
                                                show_default=False)] = None,
 ) -> None:
     """Continue a run from the last checkpoint in DIR, with the settings of DIR/scenario.toml."""
+    from tracdem.io.results import DamagedResultsError, ResultsFolderError, prepare_results_folder
     from tracdem.io.scenario import load_scenario
 
     _quiet_warp()
@@ -204,21 +270,30 @@ def resume(
         sc = load_scenario(out_dir / "scenario.toml")
     except ScenarioError as e:
         raise _fail_scenario(e) from None
-    if not (out_dir / CHECKPOINT_NAME).is_file():
-        raise _fail(str(out_dir), f"no {CHECKPOINT_NAME} to resume from")
     until = _check_until(until)
     device = _check_device(device) or _check_device(sc.run.device, "simulation.device")
-    try:
-        sim = Simulation.from_checkpoint(out_dir, device=device)
-    except ScenarioError as e:
-        raise _fail_scenario(e) from None
-    end = sc.run.end_time if until is None else until
-    if end <= sim.time + 0.5 * sim.dt:
-        _out().print(f"nothing to do: the checkpoint is at t = {sim.time:g} s, which is not before t = {end:g} s "
-                     f"(pass --until to go further)")
-        return
-    _out().print(f"resuming {out_dir} at t = {sim.time:g} s (step {sim.step_count}), until t = {end:g} s")
-    _simulate(sim, end, out_dir, sc, vtk=sc.run.vtk, resume=True)
+    try:  # held to the end: a run still writing to DIR is not resumed under it
+        lock = prepare_results_folder(out_dir, resume=True)
+    except ResultsFolderError as e:
+        raise _fail_folder(e, out_dir) from None
+    with lock:
+        if not (out_dir / CHECKPOINT_NAME).is_file():
+            raise _fail(str(out_dir), f"no {CHECKPOINT_NAME} to resume from")
+        try:
+            sim = Simulation.from_checkpoint(out_dir, device=device)
+        except ScenarioError as e:
+            raise _fail_scenario(e) from None
+        except DamagedResultsError as e:
+            raise _fail(str(e.path), f"damaged file: {e.reason}") from None
+        except OSError as e:
+            raise _fail(str(out_dir / CHECKPOINT_NAME), f"unreadable checkpoint ({e})") from None
+        end = sc.run.end_time if until is None else until
+        if end <= sim.time + 0.5 * sim.dt:
+            _out().print(f"nothing to do: the checkpoint is at t = {sim.time:g} s, which is not before "
+                         f"t = {end:g} s (pass --until to go further)")
+            return
+        _out().print(f"resuming {out_dir} at t = {sim.time:g} s (step {sim.step_count}), until t = {end:g} s")
+        _simulate(sim, end, out_dir, sc, vtk=sc.run.vtk, resume=True)
 
 
 def _json_list(value: Any) -> list:
@@ -247,14 +322,34 @@ def _chunked_max(ds: Any, fn, rows: int = 1 << 20) -> float | None:
 def info(
     out_dir: Annotated[Path, typer.Argument(metavar="DIR", help="results folder (or its results.h5)",
                                             show_default=False)],
+    quick: Annotated[bool, typer.Option("--quick", help="check only the last frame's checksums, not every "
+                                        "frame's")] = False,
 ) -> None:
-    """Summarise a results folder: frames, particles, contacts, forces, tractions, energy."""
+    """Summarise a results folder: frames, particles, contacts, forces, tractions, energy.
+
+    Every frame is read back through its checksums first (in a separate process); a damaged file exits 2.
+    """
     from tracdem.io.results import open_results
 
+    _probe(out_dir, full=not quick)
     try:
         res = open_results(out_dir)
-    except (FileNotFoundError, OSError) as e:
-        raise _fail(str(out_dir), f"no readable results file ({e})") from None
+    except OSError as e:
+        raise _fail_damaged(e, out_dir) from None
+    try:
+        table = _info_table(res, out_dir, quick)
+    except OSError as e:  # everything it reads is in the results file
+        from tracdem.io.results import DamagedResultsError, _damage_reason
+
+        if not isinstance(e, DamagedResultsError):
+            e = DamagedResultsError(res.path, _damage_reason(e))
+        raise _fail_damaged(e, out_dir) from None
+    finally:
+        res.close()
+    _out().print(table)
+
+
+def _info_table(res: Any, out_dir: Path, quick: bool) -> Table:
     with res:
         attrs = res.attrs
         n = len(res)
@@ -325,7 +420,14 @@ def info(
         version = attrs.get("tracdem_version")
         if version is not None:
             table.add_row("tracdem version", str(version))
-    _out().print(table)
+        table.add_row("integrity", "last frame read back (--quick)" if quick else
+                      "every frame read back" + (", checksums verified" if res.h5["particles/id"].fletcher32
+                                                 else " (a file without checksums)"))
+        if res.writer is not None:
+            from tracdem.io.results import describe_holder
+
+            table.add_row("writer", f"still being written ({describe_holder(res.writer)})")
+    return table
 
 
 def _threshold(value: str | None):
@@ -352,11 +454,12 @@ def networks(
 
     if quantity not in ("force", "area", "traction", "all"):
         raise _fail("--quantity", f"must be force, area, traction or all, got {quantity!r}")
+    _probe(results)
     try:
         paths = write_networks(results, frame="all" if all_frames else frame, quantity=quantity, plane=plane,
                                threshold=_threshold(threshold), out_dir=out)
-    except (FileNotFoundError, OSError) as e:
-        raise _fail(str(results), f"no readable results file ({e})") from None
+    except OSError as e:
+        raise _fail_damaged(e, results) from None
     for p in paths:
         _out().print(str(p))
 
@@ -370,10 +473,11 @@ def stats(
     from tracdem.analysis.commands import write_stats
     from tracdem.analysis.stats import format_table
 
+    _probe(results)
     try:
         rows = write_stats(results, out)
-    except (FileNotFoundError, OSError) as e:
-        raise _fail(str(results), f"no readable results file ({e})") from None
+    except OSError as e:
+        raise _fail_damaged(e, results) from None
     _out().print(format_table(rows))
     _out().print(f"written: {out if out is not None else Path(results) / 'stats.csv'}")
 
@@ -386,10 +490,11 @@ def report(
     """One self-contained HTML page with the networks, the statistics and the scenario."""
     from tracdem.analysis.commands import write_report
 
+    _probe(results)
     try:
         path = write_report(results, out)
-    except (FileNotFoundError, OSError) as e:
-        raise _fail(str(results), f"no readable results file ({e})") from None
+    except OSError as e:
+        raise _fail_damaged(e, results) from None
     _out().print(f"written: {path}")
 
 

@@ -547,12 +547,15 @@ class Simulation:
 
     def run(self, until: float, *, out_dir: Path | str | None = None, output_interval: float | None = None,
             checkpoint_interval: float | None = None, vtk: bool = True, scenario_text: str | None = None,
-            progress: Callable[[Progress], None] | None = None, resume: bool = False) -> None:
+            progress: Callable[[Progress], None] | None = None, resume: bool = False,
+            overwrite: bool = False) -> None:
         """Advance to time ``until`` (s), writing frames every ``output_interval`` (s) and the final one.
 
         With ``out_dir``: ``results.h5``, the VTK series (``vtk``) and ``checkpoint.h5`` every
         ``checkpoint_interval`` (default: every frame). Ctrl-C or a blow-up closes the files, every finished frame
-        stays readable, and the exception is re-raised.
+        stays readable, and the exception is re-raised. The folder's lock is held until the run ends: a folder
+        another process writes to raises ``ResultsFolderBusy``; one holding an earlier run raises
+        ``ResultsFolderNotEmpty`` unless ``overwrite`` (its outputs are removed first) or ``resume``.
         """
         steps_total = int(round(float(until) / self.dt))
         for key, value in (("output_interval", output_interval), ("checkpoint_interval", checkpoint_interval)):
@@ -568,28 +571,38 @@ class Simulation:
         # divide the interval), and the last step
         out_steps = float(output_interval) / self.dt if output_interval else float(max(1, steps_total))
         ckpt_steps = float(checkpoint_interval) / self.dt if checkpoint_interval else out_steps
-        writer = vtk_writer = None
+        writer = vtk_writer = folder_lock = None
         if out_dir is not None:
-            from tracdem.io.results import ResultsWriter
+            from tracdem.io.results import ResultsWriter, prepare_results_folder
 
             out_dir = Path(out_dir)
-            out_dir.mkdir(parents=True, exist_ok=True)
-            if scenario_text is not None and not (out_dir / "scenario.toml").exists():
-                (out_dir / "scenario.toml").write_text(scenario_text)
-            static, attrs = self._static_output()
-            if scenario_text is not None:
-                attrs["scenario_toml"] = scenario_text
-            keep = (self.step_count - (0 if self._forces_done else 1)) if resume else None
-            writer = ResultsWriter(out_dir / "results.h5", capacity=self.capacity, static=static, attrs=attrs,
-                                   resume_after_step=keep, static_units=STATIC_UNITS)
-            if vtk:
-                from tracdem.io.vtk import VtkSeriesWriter
+            # creates the folder; refuses a busy one, or one holding an earlier run unless overwrite or resume
+            folder_lock = prepare_results_folder(out_dir, overwrite=overwrite, resume=resume)
+        try:
+            if out_dir is not None:
+                if scenario_text is not None and not (out_dir / "scenario.toml").exists():
+                    (out_dir / "scenario.toml").write_text(scenario_text)
+                static, attrs = self._static_output()
+                if scenario_text is not None:
+                    attrs["scenario_toml"] = scenario_text
+                keep = (self.step_count - (0 if self._forces_done else 1)) if resume else None
+                writer = ResultsWriter(out_dir / "results.h5", capacity=self.capacity, static=static, attrs=attrs,
+                                       resume_after_step=keep, static_units=STATIC_UNITS)
+                if vtk:
+                    from tracdem.io.vtk import VtkSeriesWriter
 
-                vtk_writer = VtkSeriesWriter(out_dir, resume_after_step=keep,
-                                             shapes=self.scene.shapes if self.model.polyhedra else None,
-                                             particle_shape=self.model.host["shape"] if self.model.polyhedra else None)
-                if not resume:
-                    vtk_writer.write_walls(self.wall_polygons())
+                    poly = self.model.polyhedra
+                    vtk_writer = VtkSeriesWriter(out_dir, resume_after_step=keep,
+                                                 shapes=self.scene.shapes if poly else None,
+                                                 particle_shape=self.model.host["shape"] if poly else None)
+                    if not resume:
+                        vtk_writer.write_walls(self.wall_polygons())
+        except BaseException:
+            if writer is not None:
+                writer.close()
+            if folder_lock is not None:
+                folder_lock.release()
+            raise
         t_wall0, steps0, last_report = _time.perf_counter(), self.step_count, 0.0
         first = True
         try:
@@ -624,3 +637,5 @@ class Simulation:
         finally:
             if writer is not None:
                 writer.close()
+            if folder_lock is not None:
+                folder_lock.release()

@@ -88,17 +88,33 @@ def write_checkpoint(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], 
 
 
 def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Read a checkpoint: ``(arrays, attrs)``, arrays bit-exact, attrs as plain Python values."""
+    """Read a checkpoint: ``(arrays, attrs)``, arrays bit-exact, attrs as plain Python values.
+
+    A truncated or corrupt file raises ``tracdem.io.results.DamagedResultsError`` (an ``OSError``) naming it.
+    """
+    from tracdem.io.results import DamagedResultsError, _damage_reason, check_file_size
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(path)
+    check_file_size(path)
     arrays: dict[str, np.ndarray] = {}
-    with h5py.File(path, "r") as f:
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise DamagedResultsError(path, _damage_reason(e)) from None
+    with f:
         if "arrays" not in f or f["arrays"].attrs.get("format") != FORMAT_NAME:
             raise ValueError(f"{path} is not a tracdem checkpoint")
-        attrs = {k: _py(v) for k, v in f.attrs.items()}
+        try:
+            attrs = {k: _py(v) for k, v in f.attrs.items()}
 
-        def visit(name: str, obj: Any) -> None:
-            if isinstance(obj, h5py.Dataset):
-                data = obj[()]
-                arrays[name] = np.asarray(data, dtype=obj.dtype).reshape(obj.shape)
+            def visit(name: str, obj: Any) -> None:
+                if isinstance(obj, h5py.Dataset):
+                    data = obj[()]
+                    arrays[name] = np.asarray(data, dtype=obj.dtype).reshape(obj.shape)
 
-        f["arrays"].visititems(visit)
+            f["arrays"].visititems(visit)
+        except (OSError, KeyError, RuntimeError) as e:
+            raise DamagedResultsError(path, _damage_reason(e)) from None
     return arrays, attrs

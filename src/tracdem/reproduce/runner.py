@@ -173,8 +173,6 @@ def run_scenario(path: Path, out_dir: Path, *, modify: Callable[[dict], None] | 
     sc = load_variant(path, modify, note)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    for stale in ("results.h5", "checkpoint.h5", "scenario.toml"):
-        (out_dir / stale).unlink(missing_ok=True)
     interval = output_interval or sc.run.output_interval
     sim = Simulation(sc.scene, dt=sc.run.dt, device=device or sc.run.device, force_dt=sc.run.force_dt,
                      skin=sc.run.skin, seed=sc.run.seed, output_interval=interval, sort_every=sc.run.sort_every)
@@ -183,7 +181,7 @@ def run_scenario(path: Path, out_dir: Path, *, modify: Callable[[dict], None] | 
         f"until {sc.run.end_time:g} s -> {out_dir}")
     t0 = time.perf_counter()
     sim.run(sc.run.end_time, out_dir=out_dir, output_interval=interval, checkpoint_interval=sc.run.end_time,
-            vtk=False, scenario_text=sc.text, progress=_Progress(path.stem))
+            vtk=False, scenario_text=sc.text, progress=_Progress(path.stem), overwrite=True)  # the case's own folder
     wall = time.perf_counter() - t0
     (out_dir / "checkpoint.h5").unlink(missing_ok=True)
     return {"out_dir": out_dir, "dt": sim.dt, "steps": sim.step_count, "wall_time": wall,

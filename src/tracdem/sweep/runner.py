@@ -348,7 +348,7 @@ def _run(folder: Path, device: str | None, status: dict[str, Any], attempt: dict
 
     sim.run(run.end_time, out_dir=folder, output_interval=run.output_interval,
             checkpoint_interval=run.checkpoint_every, vtk=run.vtk, scenario_text=sc.text, progress=progress,
-            resume=resume)
+            resume=resume, overwrite=not resume)  # a variant restarted from t = 0 replaces its earlier outputs
     status["progress"] = {"time": float(sim.time), "end_time": float(run.end_time), "step": int(sim.step_count),
                           "updated": _now()}
     status["metrics"] = variant_metrics(folder)
