@@ -14,7 +14,8 @@ particle-wall, m_eff = m, for e = 0.5), gammat = gamman / 2; ``fix nve/sphere``,
 ``neighbor 0.0014 bin``, ``neigh_modify delay 0``. Type pair (2, 2) is never used (wall-wall); it gets the
 particle-wall values.
 
-Run as a script: ``python benchmarks/liggghts.py --sizes 1000 --steps 2000`` (uses the cached beds).
+Run as a script: ``python benchmarks/liggghts.py --sizes 1000 --steps 2000`` (uses the cached beds; ``--lattice``
+the unsettled start lattice instead, a quick check as in tests/test_peers.py; ``--work DIR`` for the files).
 """
 
 from __future__ import annotations
@@ -52,6 +53,12 @@ def ensure_installed(log=print) -> str:
     if not exe:
         raise RuntimeError("apt-get installed 'liggghts' but no LIGGGHTS binary is on PATH")
     return exe
+
+
+def lattice_bed(n: int) -> dict:
+    """The unsettled start lattice of n spheres (``bed.lattice``), in the form of a cached bed: a quick check that
+    LIGGGHTS runs (``--lattice``), no tracdem settling needed."""
+    return {"positions": bed.lattice(n), "length": bed.footprint(n), "n": n, "cached": False}
 
 
 def write_data(path: Path, positions, length: float) -> tuple[float, float]:
@@ -163,13 +170,14 @@ def parse_log(text: str) -> dict:
     return out
 
 
-def run_liggghts(bed_rec: dict, steps: int, *, warmup: int = 20, log=print, keep: bool = True) -> dict:
+def run_liggghts(bed_rec: dict, steps: int, *, warmup: int = 20, log=print, keep: bool = True,
+                 work: Path | None = None) -> dict:
     """Run the case on the cached bed: ``warmup`` steps, then ``steps`` timed steps; returns the parsed summary of
-    the timed run (see ``parse_log``)."""
+    the timed run (see ``parse_log``). Files go to ``work`` (default ``benchmarks/work/bed_N/``)."""
     exe = ensure_installed(log)
     pos = bed_rec["positions"]
     n = pos.shape[0]
-    work = WORK / f"bed_{n}"
+    work = Path(work) if work is not None else WORK / f"bed_{n}"
     work.mkdir(parents=True, exist_ok=True)
     write_data(work / "bed.data", pos, bed_rec["length"])
     (work / "in.bench").write_text(input_script("bed.data", bed_rec["length"], steps, warmup))
@@ -202,9 +210,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", default="1000")
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--lattice", action="store_true",
+                    help="the unsettled start lattice instead of the settled bed (no settling in tracdem; a quick "
+                         "check that LIGGGHTS runs, as in tests/test_peers.py: spheres falling)")
+    ap.add_argument("--work", default=None, help="folder for the data file, input and log (default benchmarks/work/)")
     a = ap.parse_args(argv)
     for n in [int(s) for s in a.sizes.split(",")]:
-        r = run_liggghts(bed.load_bed(n), a.steps)
+        rec = lattice_bed(n) if a.lattice else bed.load_bed(n)
+        work = Path(a.work) / f"bed_{n}" if a.work else None
+        r = run_liggghts(rec, a.steps, warmup=a.warmup, work=work)
         print(n, f"{r['particle_steps_per_s']:.3e} particle-steps/s", r["breakdown"], r.get("contacts_per_particle"))
     return 0
 

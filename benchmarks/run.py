@@ -126,7 +126,7 @@ def _record_step_launches(sim) -> dict:
 
 def _forget_commands(sim) -> None:
     """Drop the simulation's recorded launches and step graphs, the current ones and the kept ones."""
-    for name in ("_cmds", "_cmd_cache"):
+    for name in ("commands", "_cmds", "_cmd_cache"):
         if hasattr(sim, name):
             getattr(sim, name).clear()
     if hasattr(sim, "_graphs"):

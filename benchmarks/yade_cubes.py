@@ -1,13 +1,15 @@
 """The settled bed of cubes (``benchmarks/cubes.py``) in YADE 2023.02a (Debian package ``yade``), one thread.
 
 Two roles in one file:
-- imported by ``cubes.py --peers`` (or run as ``python benchmarks/yade_cubes.py [--n 2000] [--steps 40]``):
+- imported by ``cubes.py --peers`` (or run as ``python benchmarks/yade_cubes.py [--n 2000] [--steps 40]
+  [--lattice] [--work DIR]``; ``--lattice``: the unsettled start lattice, for a quick check, tests/test_peers.py):
   ``run_yade(bed, steps)`` writes a job file with the cached positions and orientations (at rest) and the
   parameters below to ``benchmarks/work/yade_cubes_N/``, runs ``yade -j1 -n -x benchmarks/yade_cubes.py job.json``
   (OMP_NUM_THREADS=1) and returns the parsed result: particle-steps/s = N S / wall time of ``O.run(S, True)``
   (timed inside YADE, after the warm-up steps), the CPU share, contacts per particle at the last step and the
   time by engine (``O.timingEnabled``, a few extra steps after the timed ones);
-- run inside YADE (``yade`` is then in ``sys.modules``): builds and runs the bed.
+- run inside YADE (``yade`` is then in ``sys.modules``): builds and runs the bed. It finds ``peers`` through
+  ``sys.argv[0]`` (YADE's launcher execs the script in its own globals: ``__file__`` is ``/usr/bin/yade``).
 
 The YADE model: each cube is ``polyhedra_utils.polyhedra(mat, v=the 8 corners about the centroid)`` (YADE keeps
 the axis-aligned cube's frame: ``GetOri()`` is the identity, mass rho L^3 and inertia rho L^5 / 6 as in tracdem),
@@ -49,12 +51,21 @@ import sys
 import time
 from pathlib import Path
 
-import peers
+# YADE runs this file with ``execfile(script, globals())`` of its launcher ``/usr/bin/yade``: ``__file__`` is then
+# the launcher's and ``sys.path[0]`` is ``/usr/bin``, so neither finds this folder; ``sys.argv[0]`` is this file.
+UNDER_YADE = "yade" in sys.modules and hasattr(__import__("builtins"), "O")
+HERE = Path(sys.argv[0] if UNDER_YADE else __file__).resolve().parent
+if str(HERE) not in sys.path:  # peers, cubes: also when this module is imported from elsewhere (the tests)
+    sys.path.insert(0, str(HERE))
 
-HERE = Path(__file__).resolve().parent
+import peers  # noqa: E402
+
 WORK = HERE / "work"
 BINARIES = ("yade", "yade-2023.02a", "yadedaily")
 TIMING_STEPS = 5
+# tracdem's mean particle-particle contact area of the settled 2,000 bed (results/cubes.json, "mapping"): the
+# shear-stiffness mapping of --lattice, whose bed has no contacts to measure it on
+LATTICE_AREA_REF = 8.88e-6  # m^2
 
 
 # =================================================================================================================
@@ -66,15 +77,6 @@ def find_binary() -> str | None:
 def ensure_installed(log=print) -> str:
     """The YADE binary; installs the Debian package ``yade`` (apt-get, as root) when none is found."""
     return peers.ensure_installed(BINARIES, "yade", "YADE", log)
-    log("YADE not found: installing the Debian package 'yade' (apt-get)")
-    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    sudo = [] if os.geteuid() == 0 else ["sudo"]
-    subprocess.run(sudo + ["apt-get", "update", "-qq"], check=True, env=env)
-    subprocess.run(sudo + ["apt-get", "install", "-y", "-qq", "yade"], check=True, env=env)
-    exe = find_binary()
-    if not exe:
-        raise RuntimeError("apt-get installed 'yade' but no YADE binary is on PATH")
-    return exe
 
 
 def yade_version(exe: str) -> str:
@@ -118,9 +120,21 @@ def _expected_vertices(bed: dict, count: int) -> list:
     return out
 
 
+def lattice_bed(n: int) -> dict:
+    """The unsettled start lattice of n cubes (``cubes.lattice``, at rest, bounding spheres apart) with the case's
+    step, in the form of a cached bed: a quick check that YADE runs (``--lattice``), no tracdem run needed."""
+    import cubes
+
+    pos, quat = cubes.lattice(n)
+    length = cubes.footprint(n)
+    return {"positions": pos, "orientations": quat, "length": length, "n": n,
+            "dt": cubes.auto_dt(pos, quat, length), "cached": False}
+
+
 def run_yade(bed: dict, steps: int, *, warmup: int = 5, area_ref: float | None = None, log=print,
-             timeout: float = 3600.0) -> dict:
-    """Run the bed in YADE for ``warmup`` + ``steps`` (+ a few timing) steps; returns the parsed result."""
+             timeout: float = 3600.0, work: Path | None = None) -> dict:
+    """Run the bed in YADE for ``warmup`` + ``steps`` (+ a few timing) steps; returns the parsed result. Files go
+    to ``work`` (default ``benchmarks/work/yade_cubes_N/``)."""
     import cubes
 
     exe = ensure_installed(log)
@@ -129,7 +143,7 @@ def run_yade(bed: dict, steps: int, *, warmup: int = 5, area_ref: float | None =
         area_ref = tracdem_area_ref(bed)
     par = yade_parameters(area_ref)
     skin = 0.2 * cubes.cube().bounding_radius  # tracdem's default neighbour skin
-    work = WORK / f"yade_cubes_{n}"
+    work = Path(work) if work is not None else WORK / f"yade_cubes_{n}"
     work.mkdir(parents=True, exist_ok=True)
     job = {
         "n": n, "side": cubes.SIDE, "length": bed["length"], "gravity": cubes.GRAVITY, "dt": bed["dt"],
@@ -172,13 +186,25 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=cubes.DEFAULT_N)
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--warmup", type=int, default=5)
+    ap.add_argument("--lattice", action="store_true",
+                    help="the unsettled start lattice instead of the settled bed (no settling, no tracdem run; a "
+                         "quick check that YADE runs, as in tests/test_peers.py: cubes falling, few contacts)")
+    ap.add_argument("--area-ref", type=float, default=None,
+                    help="contact area (m^2) of the shear-stiffness mapping (default: tracdem's mean on the bed; "
+                         f"with --lattice {LATTICE_AREA_REF:.3g}, that of the settled 2,000 bed)")
+    ap.add_argument("--work", default=None, help="folder for the job, log and result (default benchmarks/work/)")
     ap.add_argument("--out", default=None, help="JSON file for the result (default: print only)")
     a = ap.parse_args(argv)
     import warp as wp
 
     wp.config.quiet = True
-    bed = cubes.load_bed(a.n, log=print)
-    res = run_yade(bed, a.steps, warmup=a.warmup, log=print)
+    if a.lattice:
+        bed = lattice_bed(a.n)
+        area_ref = LATTICE_AREA_REF if a.area_ref is None else a.area_ref
+    else:
+        bed = cubes.load_bed(a.n, log=print)
+        area_ref = a.area_ref
+    res = run_yade(bed, a.steps, warmup=a.warmup, area_ref=area_ref, log=print, work=a.work)
     print(f"YADE {res['version']}: {res['n']} cubes, {res['steps']} steps in {res['wall_s']:.2f} s: "
           f"{res['particle_steps_per_s']:.3e} particle-steps/s (cpu share {res['cpu_share']:.2f}, load "
           f"{res['load_average_1min']:.2f}); {res['contacts_per_particle']:.2f} contacts per particle, wall "
@@ -300,7 +326,7 @@ def yade_main(job_path: str) -> None:  # pragma: no cover - runs under the yade 
           f"{n_pp} + {n_pw} contacts", flush=True)
 
 
-if "yade" in sys.modules and hasattr(__import__("builtins"), "O"):  # pragma: no cover - under the yade launcher
+if UNDER_YADE:  # pragma: no cover - under the yade launcher
     yade_main(sys.argv[1])
 elif __name__ == "__main__":
     raise SystemExit(main())

@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import warp as wp
 
-from tracdem.collide.spheres import (ContactRecords, Walls, min_moment, pair_params, rolling_inertia, wall_params,
-                                     write_record)
+from tracdem.collide.spheres import (ContactRecords, Walls, end_wall_contact, min_moment, pair_params,
+                                     rolling_inertia, wall_params, write_record)
 from tracdem.collide.geometry import cap_volume, lens_volume
 from tracdem.collide.sphere_polyhedron import sphere_polyhedron_geometry
 from tracdem.collide.spheres import sphere_wall_geometry
@@ -280,21 +280,15 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
             if wp.static(mixed_flag):
                 if si < 0:
                     # a sphere: the sphere-wall contact of tracdem.collide.spheres
-                    if (near >> w) & 1 == 0:
-                        if (mask >> w) & 1 != 0:
-                            wrows.hist[slot] = zv
-                            wrows.rhist[slot] = zv
-                        if record == 1:
-                            wall_rec.flag[slot] = 0
-                        continue
-                    q_w, s_w, n_w = sphere_wall_geometry(walls, w, xi)
-                    d_w = ri - s_w
+                    q_w = xi
+                    s_w = zero
+                    n_w = zv
+                    d_w = zero
+                    if (near >> w) & 1 != 0:
+                        q_w, s_w, n_w = sphere_wall_geometry(walls, w, xi)
+                        d_w = ri - s_w
                     if d_w <= zero or wp.length_sq(n_w) == zero:
-                        if (mask >> w) & 1 != 0:
-                            wrows.hist[slot] = zv
-                            wrows.rhist[slot] = zv
-                        if record == 1:
-                            wall_rec.flag[slot] = 0
+                        end_wall_contact(wrows, wall_rec, slot, (mask >> w) & 1, record)
                         continue
                     new_mask = new_mask | (1 << w)
                     arm_w = q_w - xi
@@ -339,11 +333,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                     vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, ps, rel, rel_rot, vb, rb, lay)
             area = wp.length(s_b)
             if vol <= zero or area <= zero:
-                if (mask >> w) & 1 != 0:
-                    wrows.hist[slot] = zv
-                    wrows.rhist[slot] = zv
-                if record == 1:
-                    wall_rec.flag[slot] = 0
+                end_wall_contact(wrows, wall_rec, slot, (mask >> w) & 1, record)
                 continue
             new_mask = new_mask | (1 << w)
             n = wp.quat_rotate(qi, s_b / area)

@@ -88,6 +88,17 @@ def write_record(rec: ContactRecords, slot: int, point: Vec3, n: Vec3, d: Real, 
 
 
 @wp.func
+def end_wall_contact(wrows: WallRows, rec: ContactRecords, slot: int, had_history: int, record: int):
+    """Wall row ``slot`` has no contact this step: its histories are zeroed (when it held one) and, on a record
+    step, its record is cleared."""
+    if had_history != 0:
+        wrows.hist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
+        wrows.rhist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
+    if record == 1:
+        rec.flag[slot] = 0
+
+
+@wp.func
 def pair_params(pp: wp.array(dtype=ContactParams), p_same: ContactParams, n_materials: int, mat_i: int, mat_j: int):
     """The contact parameters of a pair of materials (``p_same``, loaded once per particle, when they are equal)."""
     p = p_same
