@@ -6,7 +6,7 @@ where they are used.
 
 from tracdem.core.errors import ScenarioError, SimulationBlowUp, TimeStepError, TracdemError
 from tracdem.core.frame import ContactTable, Frame, ParticleFrame
-from tracdem.scene import ContactModel, ContactPair, Inlet, Material, Plane, Polygon, Scene
+from tracdem.scene import ContactModel, ContactPair, InitialOverlapWarning, Inlet, Material, Plane, Polygon, Scene
 
 __version__ = "0.1.0"
 
@@ -29,7 +29,7 @@ def __getattr__(name):
 
 
 __all__ = [
-    "ContactModel", "ContactPair", "ContactTable", "Frame", "Inlet", "Material", "ParticleFrame", "Plane", "Polygon",
+    "ContactModel", "ContactPair", "ContactTable", "InitialOverlapWarning", "Frame", "Inlet", "Material", "ParticleFrame", "Plane", "Polygon",
     "Scene", "ScenarioError", "SimulationBlowUp", "TimeStepError", "TracdemError", "Simulation",
     "open_results", "load_scenario", "__version__",
 ]

@@ -885,6 +885,41 @@ def _at(prefix: str, fallback: str):
         raise ScenarioFileError([(fallback, text.splitlines()[0] if text else type(e).__name__)]) from None
 
 
+@contextmanager
+def _particle_ids(groups: list[tuple[int, int, bool]]):
+    """Map a ``Scene`` error about one particle (field ``particles[ID]...``, ``ID`` a particle id: the scene numbers
+    the particles of all groups in turn) to the file's group, ``groups[k] = (first id, count, is a lattice)``:
+    ``particles[k].positions[j]`` for the j-th entry of group k's positions (``particles[k].lattice`` for a
+    lattice group), ``particles[k].<key>`` for another key; "particle ID" in the message likewise."""
+    try:
+        yield
+    except ScenarioFileError:
+        raise
+    except ScenarioError as e:
+        m = re.match(r"particles\[(\d+)\]", e.field)
+        if m is None:
+            raise
+
+        def where(pid: int, rest: str) -> str:
+            for k, (first, n, lattice) in enumerate(groups):
+                if first <= pid < first + n:
+                    if rest != ".positions":
+                        return f"particles[{k}]{rest}"
+                    return f"particles[{k}].lattice" if lattice else f"particles[{k}].positions[{pid - first}]"
+            return f"particles[{pid}]{rest}"
+
+        def name(x: re.Match) -> str:
+            pid = int(x.group(1))
+            for k, (first, n, lattice) in enumerate(groups):
+                if first <= pid < first + n:
+                    return (f"particles[{k}] (lattice site {pid - first})" if lattice
+                            else f"particles[{k}].positions[{pid - first}]")
+            return x.group(0)
+
+        field = where(int(m.group(1)), e.field[m.end():])
+        raise ScenarioFileError([(field, re.sub(r"\bparticle (\d+)\b", name, _message(e)))]) from None
+
+
 def _shape_field(sh: "_ShapeBase") -> str:
     """The key a shape's construction error belongs to."""
     return {"vertices": "vertices", "file": "path"}.get(sh.type, "type")
@@ -910,7 +945,9 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
     for k, pair in enumerate(data.contact.pairs):
         with _scene_fields([], fallback=None):
             scene.set_contact_pair(pair.to_model(), materials=pair.materials, shapes=pair.shapes)
+    groups: list[tuple[int, int, bool]] = []  # per [[particles]] group: first particle id, count, lattice?
     for k, p in enumerate(data.particles):
+        first = scene.n_initial
         if p.shape is not None:
             shape = shapes[p.shape]
             with _at(f"particles[{k}]", f"particles[{k}]"):
@@ -918,11 +955,12 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
             with _scene_fields([(r"particles(\[\d+\])?", f"particles[{k}]")], fallback=f"particles[{k}]"):
                 scene.add_polyhedra(shape, positions, material=p.material, orientations=quats,
                                     velocities=p.velocities, angular_velocities=p.angular_velocities)
-            continue
-        positions, radii = p.sphere_arrays(s.seed, k)
-        with _scene_fields([(r"particles(\[\d+\])?", f"particles[{k}]")], fallback=f"particles[{k}]"):
-            scene.add_spheres(positions, radii, material=p.material, velocities=p.velocities,
-                              angular_velocities=p.angular_velocities)
+        else:
+            positions, radii = p.sphere_arrays(s.seed, k)
+            with _scene_fields([(r"particles(\[\d+\])?", f"particles[{k}]")], fallback=f"particles[{k}]"):
+                scene.add_spheres(positions, radii, material=p.material, velocities=p.velocities,
+                                  angular_velocities=p.angular_velocities)
+        groups.append((first, scene.n_initial - first, p.lattice is not None))
     for k, w in enumerate(data.walls):
         rules = [(r"walls\[\d+\]", f"walls[{k}]")] + ([(re.escape(w.name), f"walls[{k}]")]
                                                       if isinstance(w, BoxWall) else [])
@@ -947,7 +985,7 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
             scene.add_inlet(Inlet(lo=tuple(i.lo), hi=tuple(i.hi), rate=i.rate, total=i.total, radius=radius,
                                   material=i.material, velocity=tuple(i.velocity), start=i.start, seed=i.seed,
                                   shape=shape, random_orientation=i.random_orientation))
-    with _scene_fields(by_name + [("inertia_factor", "simulation.inertia_factor")]):
+    with _scene_fields(by_name + [("inertia_factor", "simulation.inertia_factor")]), _particle_ids(groups):
         scene.validate()
     run = RunConfig(end_time=s.end_time, dt=s.dt, force_dt=s.force_dt, output_interval=s.output_interval,
                     checkpoint_interval=s.checkpoint_interval, device=s.device, vtk=s.vtk, skin=s.skin,

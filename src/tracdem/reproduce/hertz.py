@@ -47,6 +47,7 @@ of the integrand). ``(1 - z/rho) / r^2`` is evaluated as ``1 / (rho (rho + z))``
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -231,6 +232,7 @@ def simulate_pressed_sphere(depths: np.ndarray, *, device: str = "cpu") -> dict[
     pressed ``d`` into the floor plane y = 0 (a row of spheres far apart, no gravity, at rest): the contact table
     of the first frame gives depth, area, volume and force."""
     from tracdem import ContactModel, Scene
+    from tracdem.scene.model import InitialOverlapWarning
     from tracdem.simulation import Simulation
 
     depths = np.asarray(depths, dtype=np.float64)
@@ -242,7 +244,9 @@ def simulate_pressed_sphere(depths: np.ndarray, *, device: str = "cpu") -> dict[
     sc.add_plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
     pos = [[3.0 * RADIUS * k, RADIUS - d, 0.0] for k, d in enumerate(depths)]
     sc.add_spheres(pos, RADIUS, material="sphere")
-    ct = Simulation(sc, dt="auto", device=device).frame().contacts
+    with warnings.catch_warnings():  # the spheres are pressed into the floor on purpose
+        warnings.simplefilter("ignore", InitialOverlapWarning)
+        ct = Simulation(sc, dt="auto", device=device).frame().contacts
     wall = np.flatnonzero(np.asarray(ct.j) < 0)
     order = wall[np.argsort(np.asarray(ct.i)[wall])]
     return {"depth": np.asarray(ct.depth)[order], "area": np.asarray(ct.area)[order],

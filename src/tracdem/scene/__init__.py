@@ -3,6 +3,7 @@
 from tracdem.scene.model import (
     ContactModel,
     ContactPair,
+    InitialOverlapWarning,
     Inlet,
     Material,
     Plane,
@@ -10,4 +11,4 @@ from tracdem.scene.model import (
     Scene,
 )
 
-__all__ = ["ContactModel", "ContactPair", "Inlet", "Material", "Plane", "Polygon", "Scene"]
+__all__ = ["ContactModel", "ContactPair", "InitialOverlapWarning", "Inlet", "Material", "Plane", "Polygon", "Scene"]

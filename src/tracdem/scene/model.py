@@ -510,7 +510,12 @@ class Scene:
     def validate(self) -> None:
         """Check the whole scene; raises ScenarioError naming the field. Every contact the scene can form (each
         material pair of each pair type present, ``present_pairs``) must find a parameter set whose law serves
-        it (``contact_for``), and a Hertz-Mindlin set needs E and nu of its materials."""
+        it (``contact_for``), and a Hertz-Mindlin set needs E and nu of its materials.
+
+        Then where the particles start (``check_setup``): a shape must fit the contact routines; no initial
+        particle centre and no part of an inlet's insertion box may lie behind a plane wall; no two initial
+        particles may coincide. Initial overlaps deeper than ``OVERLAP_WARN_FRACTION`` of a radius give an
+        ``InitialOverlapWarning``."""
         if not self.materials:
             raise ScenarioError("materials", "at least one material is required")
         _vec3(self.gravity, "gravity")
@@ -543,6 +548,7 @@ class Scene:
                     if mat.youngs_modulus is None or mat.poisson_ratio is None:
                         raise ScenarioError(f"materials.{m}.youngs_modulus",
                                             f"the Hertz-Mindlin law ({where}) needs youngs_modulus and poisson_ratio")
+        check_setup(self)
 
     def _no_parameters(self, ptype: str, a: str, b: str | None, laws: list[str]) -> None:
         wall = ptype.endswith("-wall")
@@ -641,3 +647,313 @@ class Scene:
     @property
     def has_polyhedra(self) -> bool:
         return bool(np.any(self.particle_shape >= 0)) or any(i.shape is not None for i in self.inlets)
+
+
+# ---- set-up checks of Scene.validate: the shapes, and where the particles start ---------------------------------
+#: centres closer than this fraction of the smaller radius count as coincident (refused), and a centre more than
+#: this fraction of its radius behind a plane counts as behind it (refused)
+COINCIDENT_RTOL = 1e-9
+#: initial overlaps deeper than this fraction of the smaller radius give an ``InitialOverlapWarning``
+OVERLAP_WARN_FRACTION = 0.05
+# initial pairs closer than the overlap threshold (estimated from a sample) beyond which they are estimated, not
+# listed one by one (memory: 16 bytes a pair)
+_MAX_LISTED_PAIRS = 10_000_000
+# work per polyhedron pair (vertices x face normals) above which its overlap stays the bounding spheres'
+_MAX_SAT_WORK = 1_000_000
+
+
+class InitialOverlapWarning(UserWarning):
+    """The initial particles overlap each other or a plane wall by more than ``OVERLAP_WARN_FRACTION`` of a radius.
+    The first steps turn the stored elastic energy into motion (particles are shot apart, some out of their
+    container), so the first frames measure that, not the set-up."""
+
+
+def check_setup(scene: Scene) -> None:
+    """The checks ``Scene.validate`` runs last (see there); raises ``ScenarioError`` naming
+    ``particles[id].positions``, ``particles[id].shape``, ``inlets[k]`` or ``inlets[k].shape``.
+
+    A scene that passed is not checked again until its particles, walls, inlets or shapes change (a scenario's
+    scene is validated on loading and again by ``Simulation``; a million particles take a few seconds)."""
+    key = _setup_key(scene)
+    if getattr(scene, "_setup_checked", None) == key:
+        return
+    _check_shapes(scene)
+    _check_domain(scene)
+    tree = _check_coincident(scene)
+    _warn_overlaps(scene, tree)
+    scene._setup_checked = key
+
+
+def _setup_key(scene: Scene) -> bytes:
+    """A digest of what ``check_setup`` looks at."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=16)
+    for a in (scene.positions, scene.radii, scene.orientations, scene.particle_shape):
+        h.update(np.ascontiguousarray(a).tobytes())
+        h.update(repr(a.shape).encode())
+    walls = [(type(w).__name__, w.name, np.asarray(getattr(w, "point", ()), float).tolist(),
+              np.asarray(getattr(w, "normal", ()), float).tolist(),
+              np.asarray(getattr(w, "vertices", ()), float).tolist()) for w in scene.walls]
+    inlets = [(np.asarray(i.lo, float).tolist(), np.asarray(i.hi, float).tolist(), i.radius_range(), int(i.total),
+               id(i.shape)) for i in scene.inlets]
+    h.update(repr((walls, inlets, [(id(sh), sh.n_vertices, sh.n_faces) for sh in scene.shapes])).encode())
+    return h.digest()
+
+
+def _fmt(v) -> str:
+    return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
+
+
+def _check_shapes(scene: Scene) -> None:
+    """Every shape must fit the fixed buffers of the contact routines (``tracdem.shapes.overlap``)."""
+    if not scene.shapes:
+        return
+    from tracdem.shapes.overlap import MAX_FACES, MAX_POLY, MAX_VERTS
+
+    for k, sh in enumerate(scene.shapes):
+        big_face = max(len(f) for f in sh.faces)
+        if sh.n_vertices <= MAX_VERTS and sh.n_faces <= MAX_FACES and big_face <= MAX_POLY // 2:
+            continue
+        users = np.flatnonzero(scene.particle_shape == k)
+        inlets = [i for i, inlet in enumerate(scene.inlets) if inlet.shape is sh]
+        where = (f"particles[{users[0]}].shape" if users.size else f"inlets[{inlets[0]}].shape" if inlets
+                 else f"shapes[{k}]")
+        raise ScenarioError(where, f"the shape has {sh.n_vertices:,} vertices and {sh.n_faces:,} faces (the "
+                                   f"largest of {big_face} vertices); the contact routines take at most "
+                                   f"{MAX_VERTS} vertices and {MAX_FACES} faces of at most {MAX_POLY // 2} "
+                                   f"vertices: simplify the shape (fewer points, or a decimated mesh)")
+
+
+def _plane_arrays(scene: Scene) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """The plane walls: their ids, points (m, 3) and unit normals (m, 3)."""
+    ids = [j for j, w in enumerate(scene.walls) if isinstance(w, Plane)]
+    pts = np.array([scene.walls[j].point for j in ids], dtype=np.float64).reshape(-1, 3)
+    nrm = np.array([scene.walls[j].normal for j in ids], dtype=np.float64).reshape(-1, 3)
+    if ids:
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return ids, pts, nrm
+
+
+def _plane_text(scene: Scene, j: int) -> str:
+    w = scene.walls[j]
+    n = np.asarray(w.normal, float)
+    label = w.name or f"walls[{j}]"
+    return f"{label} (through {_fmt(w.point)}, normal {_fmt(n / np.linalg.norm(n))})"
+
+
+def _check_domain(scene: Scene) -> None:
+    """No initial centre and no part of an inlet's insertion box behind a plane wall. The solid of a plane is the
+    half-space behind its normal, so a particle that starts there is pushed out through the plane at once by a
+    force of its whole depth (a blow-up a few steps later); polygons bound no region and are not checked."""
+    ids, pts, nrm = _plane_arrays(scene)
+    if not ids:
+        return
+    offsets = np.einsum("ij,ij->i", pts, nrm)
+    n = scene.n_initial
+    if n:
+        for start in range(0, n, 1 << 18):  # bounded memory for large scenes
+            pos = scene.positions[start:start + (1 << 18)]
+            s = pos @ nrm.T - offsets  # signed distance of each centre from each plane (m)
+            behind = s < -COINCIDENT_RTOL * scene.radii[start:start + len(pos), None]
+            if not behind.any():
+                continue
+            rows = np.flatnonzero(behind.any(axis=1))
+            i = int(rows[0])
+            k = int(np.argmin(s[i]))
+            count = int(np.count_nonzero(np.any(scene.positions[start:] @ nrm.T - offsets
+                                                < -COINCIDENT_RTOL * scene.radii[start:, None], axis=1)))
+            more = (f"; {count - 1:,} more initial particle{'s start' if count > 2 else ' starts'} behind a plane "
+                    f"wall" if count > 1 else "")
+            i += start
+            kind = "centroid" if scene.particle_shape[i] >= 0 else "centre"
+            raise ScenarioError(f"particles[{i}].positions",
+                                f"particle {i} at {_fmt(scene.positions[i])} starts behind the plane wall "
+                                f"{_plane_text(scene, ids[k])}: its {kind} lies {-s[i - start, k]:.4g} m on the "
+                                f"solid side (particles start on the side the normal points to){more}")
+    for q, inlet in enumerate(scene.inlets):
+        if not inlet.total:
+            continue
+        r = inlet.radius_range()[0]
+        lo = np.asarray(inlet.lo, float) + r  # inserted centres lie in [lo + r, hi - r]
+        hi = np.asarray(inlet.hi, float) - r
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        lowest = mid @ nrm.T - offsets - np.abs(nrm) @ half  # the box's lowest signed distance from each plane
+        k = int(np.argmin(lowest))
+        if lowest[k] < -COINCIDENT_RTOL * r:
+            raise ScenarioError(f"inlets[{q}]",
+                                f"part of the insertion box lies behind the plane wall "
+                                f"{_plane_text(scene, ids[k])}: "
+                                f"the inserted centres (from lo + r = {_fmt(lo)} to hi - r = {_fmt(hi)}) reach "
+                                f"{-lowest[k]:.4g} m into its solid side, and a particle inserted there would be "
+                                f"pushed out through the plane at once; keep the box on the side the normal "
+                                f"points to")
+
+
+def _check_coincident(scene: Scene):
+    """No two initial particles at one point (centres closer than ``COINCIDENT_RTOL`` of the smaller radius): two
+    spheres there have no contact normal and pass through each other. Returns the k-d tree of the centres (None
+    below two particles)."""
+    n = scene.n_initial
+    if n < 2:
+        return None
+    from scipy.spatial import cKDTree
+
+    pos, r = scene.positions, scene.radii
+    tree = cKDTree(pos, balanced_tree=False, compact_nodes=False)  # built 3x faster, queried as fast here
+    # each centre's nearest other centre within the tolerance (the first hit is itself, or a twin: then the other)
+    d, nb = tree.query(pos, k=2, distance_upper_bound=COINCIDENT_RTOL * float(r.max()))
+    me = nb[:, 0] == np.arange(n)
+    other = np.where(me, nb[:, 1], nb[:, 0])
+    dist = np.where(me, d[:, 1], d[:, 0])  # inf where there is none
+    bad = dist < COINCIDENT_RTOL * np.minimum(r, r[np.minimum(other, n - 1)])
+    if bad.any():
+        ids = np.flatnonzero(bad)
+        first = int(ids[np.argmin(np.maximum(ids, other[ids]))])  # the pair whose later particle comes first
+        i, j = sorted((first, int(other[first])))
+        count = int(bad.sum())
+        more = (f"; {count:,} initial particles in all share their position with another" if count > 2 else "")
+        raise ScenarioError(f"particles[{j}].positions",
+                            f"particle {j} at {_fmt(pos[j])} coincides with particle {i} (centres "
+                            f"{float(np.linalg.norm(pos[j] - pos[i])):.3g} m apart, under {COINCIDENT_RTOL:g} of "
+                            f"the radius): two particles at one point exert no force on each other and pass "
+                            f"through each other{more}")
+    return tree
+
+
+def _rotations(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) of unit quaternions (n, 4) (x, y, z, w): world = R @ body."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1)], axis=1)
+
+
+def _pair_depths(scene: Scene, a: np.ndarray, b: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Refine the bounding-sphere overlap ``depth`` of pairs (a, b) with a polyhedron: a separating-axis bound
+    over the face normals (both shapes' for two polyhedra, the polyhedron's for a sphere), an upper bound of the
+    depth that is exact for face contacts and 0 for a face resting on a face. Pairs whose shapes are too large
+    (``_MAX_SAT_WORK``) keep the bounding spheres'."""
+    shape = scene.particle_shape
+    out = depth.copy()
+    poly = (shape[a] >= 0) | (shape[b] >= 0)
+    if not poly.any():
+        return out
+    a, b = np.where(shape[a] >= 0, a, b), np.where(shape[a] >= 0, b, a)  # a: a polyhedron
+    pos, q = scene.positions, scene.orientations
+    keys = np.stack([shape[a], shape[b]], axis=1)
+    for sa, sb in {tuple(k) for k in keys[poly].tolist()}:
+        A = scene.shapes[sa]
+        rows = np.flatnonzero(poly & (keys[:, 0] == sa) & (keys[:, 1] == sb))
+        if sb < 0:  # sphere (b) against polyhedron (a): centre against the face planes
+            work = A.n_faces
+        else:
+            B = scene.shapes[sb]
+            work = (A.n_vertices + B.n_vertices) * (A.n_faces + B.n_faces)
+        if work > _MAX_SAT_WORK:
+            continue
+        for c0 in range(0, len(rows), max(1, _MAX_SAT_WORK // max(work, 1))):
+            rr = rows[c0:c0 + max(1, _MAX_SAT_WORK // max(work, 1))]
+            ra = _rotations(q[a[rr]])
+            na = np.einsum("pij,fj->pfi", ra, A.face_normals)  # world normals (P, F, 3)
+            if sb < 0:
+                oa = A.face_offsets[None] + np.einsum("pfi,pi->pf", na, pos[a[rr]])
+                s = np.max(np.einsum("pfi,pi->pf", na, pos[b[rr]]) - oa, axis=1)
+                out[rr] = scene.radii[b[rr]] - s
+                continue
+            rb = _rotations(q[b[rr]])
+            nb = np.einsum("pij,fj->pfi", rb, B.face_normals)
+            va = np.einsum("pij,vj->pvi", ra, A.vertices) + pos[a[rr], None]
+            vb = np.einsum("pij,vj->pvi", rb, B.vertices) + pos[b[rr], None]
+            axes = np.concatenate([na, nb], axis=1)
+            pa = np.einsum("pvi,pni->pvn", va, axes)
+            pb = np.einsum("pvi,pni->pvn", vb, axes)
+            gap = np.minimum(pa.max(axis=1), pb.max(axis=1)) - np.maximum(pa.min(axis=1), pb.min(axis=1))
+            out[rr] = gap.min(axis=1)
+    return out
+
+
+def _wall_depths(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Initial overlaps with the plane walls beyond ``OVERLAP_WARN_FRACTION`` of the radius: (particle, plane
+    index into ``_plane_arrays``, depth m). Spheres: radius minus the centre's distance; polyhedra: the depth of
+    their deepest vertex (exact)."""
+    ids, pts, nrm = _plane_arrays(scene)
+    n = scene.n_initial
+    if not ids or not n:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+    s = scene.positions @ nrm.T - np.einsum("ij,ij->i", pts, nrm)
+    r = scene.radii
+    i, k = np.nonzero(r[:, None] - s > OVERLAP_WARN_FRACTION * r[:, None])
+    depth = r[i] - s[i, k]
+    shape = scene.particle_shape[i]
+    for sh in np.unique(shape[shape >= 0]):
+        rows = np.flatnonzero(shape == sh)
+        verts = scene.shapes[sh].vertices
+        for c0 in range(0, len(rows), max(1, _MAX_SAT_WORK // len(verts))):
+            rr = rows[c0:c0 + max(1, _MAX_SAT_WORK // len(verts))]
+            rot = _rotations(scene.orientations[i[rr]])
+            n_body = np.einsum("pji,pj->pi", rot, nrm[k[rr]])  # the plane normal in each body frame
+            depth[rr] = -(np.min(verts @ n_body.T, axis=0) + s[i[rr], k[rr]])
+    keep = depth > OVERLAP_WARN_FRACTION * r[i]
+    return i[keep], k[keep], depth[keep]
+
+
+def _warn_overlaps(scene: Scene, tree) -> None:
+    """``InitialOverlapWarning`` when initial particles overlap each other (bounding spheres first; polyhedra then
+    by ``_pair_depths``) or a plane wall (``_wall_depths``) by more than ``OVERLAP_WARN_FRACTION`` of the smaller
+    radius."""
+    import warnings
+
+    f = OVERLAP_WARN_FRACTION
+    pos, r = scene.positions, scene.radii
+    parts, poly_note = [], False
+    if tree is not None:
+        reach = (2.0 - f) * float(r.max())  # no pair farther apart overlaps by more than f of the smaller radius
+        n = scene.n_initial
+        # the number of close pairs, estimated from a sample first: a dense heap would list billions
+        sample = np.random.default_rng(0).choice(n, size=min(n, 2000), replace=False)
+        around = tree.query_ball_point(pos[sample], reach, return_length=True) - 1
+        n_close = int(round(float(np.mean(around)) * n / 2.0))
+        if n_close <= _MAX_LISTED_PAIRS:
+            pairs = tree.query_pairs(reach, output_type="ndarray")
+            a, b = pairs[:, 0], pairs[:, 1]
+            rmin = np.minimum(r[a], r[b])
+            depth = r[a] + r[b] - np.linalg.norm(pos[a] - pos[b], axis=1)
+            keep = depth > f * rmin
+            a, b, depth, rmin = a[keep], b[keep], depth[keep], rmin[keep]
+            if a.size and np.any(scene.particle_shape[np.concatenate([a, b])] >= 0):
+                poly_note = True
+                depth = _pair_depths(scene, a, b, depth)
+                keep = depth > f * rmin
+                a, b, depth, rmin = a[keep], b[keep], depth[keep], rmin[keep]
+            if a.size:
+                w = int(np.argmax(depth / rmin))
+                i, j = sorted((int(a[w]), int(b[w])))
+                parts.append(f"{a.size:,} pair{'s' if a.size > 1 else ''} of initial particles "
+                             f"overlap{'' if a.size > 1 else 's'} by more "
+                             f"than {f:.0%} of the smaller radius (the largest by {depth[w] / rmin[w]:.0%}: "
+                             f"particles {i} and {j} at {_fmt(pos[i])} and {_fmt(pos[j])})")
+        else:  # far too dense: estimate, do not list
+            poly_note = poly_note or bool(np.any(scene.particle_shape >= 0))
+            parts.append(f"about {n_close:,} pairs of initial particles lie closer than {2 - f:g} times the "
+                         f"largest radius (bounding spheres for polyhedra): they overlap")
+    pi, pk, pd = _wall_depths(scene)
+    if pi.size:
+        ids = _plane_arrays(scene)[0]
+        w = int(np.argmax(pd / r[pi]))
+        i = int(pi[w])
+        many = pi.size > 1
+        parts.append(f"{pi.size:,} initial particle{'s' if many else ''} overlap{'' if many else 's'} a plane wall"
+                     f" by more than {f:.0%} of {'their' if pi.size > 1 else 'its'} radius (the "
+                     f"largest by {pd[w] / r[i]:.0%}: particle {i} at {_fmt(pos[i])} and the plane "
+                     f"{scene.walls[ids[int(pk[w])]].name or f'walls[{ids[int(pk[w])]}]'})")
+    if not parts:
+        return
+    note = (" Polyhedra count by the separating-axis bound over their face normals (bounding spheres where a "
+            "shape is too large for it); the radius of a polyhedron is its bounding radius." if poly_note else "")
+    message = (f"initial overlaps: {'; '.join(parts)}. Overlapping particles are pushed apart in the first steps, "
+               f"some shot out of their container, and the first frames measure that, not the set-up: place them "
+               f"apart (a lattice, with jitter, or rejection sampling).{note}")
+    # issued from here (stacklevel 1) whoever calls validate: the default filter shows a message once per place
+    warnings.warn(message, InitialOverlapWarning, stacklevel=1)

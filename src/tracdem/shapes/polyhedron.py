@@ -40,13 +40,25 @@ because the paper states no number.
 from __future__ import annotations
 
 import itertools
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ConvexPolyhedron", "mass_properties"]
+__all__ = ["MAX_SHAPE_VERTICES", "ConvexPolyhedron", "mass_properties"]
+
+#: most points a shape is built from (the input of the hull: ``from_vertices``' points, a mesh file's distinct
+#: vertices). The hull and the face merging run in Python over the hull's triangles, so a scanned mesh of millions
+#: of vertices would take hours; at the cap the hull takes about a second (points on a sphere, every one a hull
+#: vertex). The contact routines take far smaller shapes (``tracdem.shapes.overlap.MAX_VERTS``/``MAX_FACES``),
+#: checked by ``Scene.validate`` for the shapes a scene uses.
+MAX_SHAPE_VERTICES = 10_000
+# a binary or ASCII STL with more triangles than this is refused before its vertices are read: a closed mesh of
+# V distinct vertices has 2 V - 4 (+ 4 per handle) triangles, so this many means about twice the cap
+_MAX_STL_TRIANGLES = 4 * MAX_SHAPE_VERTICES
+_SIMPLIFY = "decimate the mesh first (e.g. MeshLab's quadric edge collapse, or Blender's Decimate modifier)"
 
 # relative tolerance for merging coplanar hull triangles into one face (normals and offsets, in units of the
 # shape's size); Qhull's own merging works at about 1e-13 for double input
@@ -118,13 +130,73 @@ def _principal_axes(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rot, moments
 
 
-def _hull_faces(points: np.ndarray) -> tuple[np.ndarray, list[list[int]], np.ndarray, np.ndarray]:
-    """Convex hull of ``points`` with coplanar triangles merged: (vertices, faces, normals, offsets)."""
+# hull triangles above which the hull's faces are found by vectorised code (a few seconds at MAX_SHAPE_VERTICES
+# instead of a minute); below it, which includes every shape the contact routines take, by the loop over faces
+_FAST_HULL = 256
+
+
+def _polygon(points: np.ndarray, idx: np.ndarray, n0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The points ``idx`` of one planar face (outward normal about ``n0``) ordered counter-clockwise about the
+    normal, with the face's Newell normal and offset."""
+    pts = points[idx]
+    c = pts.mean(axis=0)
+    u = pts[0] - c
+    u -= np.dot(u, n0) * n0
+    u /= np.linalg.norm(u)
+    w = np.cross(n0, u)
+    ang = np.arctan2((pts - c) @ w, (pts - c) @ u)
+    order = idx[np.argsort(ang)]  # counter-clockwise about the outward normal
+    poly = points[order]
+    # Newell's normal of the ordered polygon (exact for exactly planar input), offset the mean
+    nn = np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0)
+    nn /= np.linalg.norm(nn)
+    return order, nn, float(np.mean(poly @ nn))
+
+
+def _hull_faces(points: np.ndarray, *, fast: bool | None = None
+                ) -> tuple[np.ndarray, list[list[int]], np.ndarray, np.ndarray]:
+    """Convex hull of ``points`` with coplanar triangles merged: (vertices, faces, normals, offsets).
+
+    ``fast``: find the faces with vectorised code (default: above ``_FAST_HULL`` hull triangles); both ways give
+    the same faces in the same order (``tests/shapes/test_shape_limits.py``)."""
     from scipy.spatial import ConvexHull
 
     hull = ConvexHull(points)
     scale = float(np.max(np.linalg.norm(points - points.mean(axis=0), axis=1)))
     eq = hull.equations  # n . x + e <= 0 inside, |n| = 1
+    if fast is None:
+        fast = len(hull.simplices) > _FAST_HULL
+    groups = _coplanar_groups_fast(hull, scale) if fast else _coplanar_groups(hull, scale)
+
+    used = np.unique(hull.simplices)
+    remap = -np.ones(len(points), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    verts = points[used]
+    faces, normals, offsets = [], [], []
+    if fast:  # every single-triangle face at once, in the loop's arithmetic
+        single = np.array([len(t) == 1 for t in groups])
+        tri = np.array([t[0] for t in groups])[single]
+        if len(tri):
+            order, nn, off = _triangles(points, np.sort(hull.simplices[tri], axis=1), eq[tri, :3])
+            s_faces = iter(remap[order].tolist())
+            s_normals, s_offsets = iter(nn), iter(off.tolist())
+    for k, tris in enumerate(groups):
+        if fast and single[k]:
+            faces.append(next(s_faces))
+            normals.append(next(s_normals))
+            offsets.append(next(s_offsets))
+            continue
+        order, nn, off = _polygon(points, np.unique(hull.simplices[tris]), eq[tris[0], :3])
+        faces.append([int(remap[q]) for q in order])
+        normals.append(nn)
+        offsets.append(off)
+    return verts, faces, np.array(normals), np.array(offsets)
+
+
+def _coplanar_groups(hull, scale: float) -> list[list[int]]:
+    """The hull's triangles grouped into planar faces (union-find over neighbours with equal planes), each group
+    in ascending order, the groups in the order of their first triangle."""
+    eq = hull.equations
     parent = list(range(len(hull.simplices)))
 
     def find(x: int) -> int:
@@ -143,31 +215,66 @@ def _hull_faces(points: np.ndarray) -> tuple[np.ndarray, list[list[int]], np.nda
     groups: dict[int, list[int]] = {}
     for t in range(len(hull.simplices)):
         groups.setdefault(find(t), []).append(t)
+    return list(groups.values())
 
-    used = np.unique(hull.simplices)
-    remap = -np.ones(len(points), dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    verts = points[used]
-    faces, normals, offsets = [], [], []
-    for tris in groups.values():
-        idx = np.unique(hull.simplices[tris])
-        n0 = eq[tris[0], :3]
-        pts = points[idx]
-        c = pts.mean(axis=0)
-        u = pts[0] - c
-        u -= np.dot(u, n0) * n0
-        u /= np.linalg.norm(u)
-        w = np.cross(n0, u)
-        ang = np.arctan2((pts - c) @ w, (pts - c) @ u)
-        order = idx[np.argsort(ang)]  # counter-clockwise about the outward normal
-        poly = points[order]
-        # Newell's normal of the ordered polygon (exact for exactly planar input), offset the mean
-        nn = np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0)
-        nn /= np.linalg.norm(nn)
-        faces.append([int(remap[k]) for k in order])
-        normals.append(nn)
-        offsets.append(float(np.mean(poly @ nn)))
-    return verts, faces, np.array(normals), np.array(offsets)
+
+def _coplanar_groups_fast(hull, scale: float) -> list[list[int]]:
+    """``_coplanar_groups`` with the neighbour tests vectorised and the union-find done by scipy."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    eq = hull.equations
+    nt = len(hull.simplices)
+    t = np.repeat(np.arange(nt), hull.neighbors.shape[1])
+    u = hull.neighbors.ravel()
+    same = ((np.einsum("ij,ij->i", eq[t, :3], eq[u, :3]) > 1.0 - _COPLANAR_RTOL)
+            & (np.abs(eq[t, 3] - eq[u, 3]) <= _COPLANAR_RTOL * scale))
+    graph = coo_matrix((np.ones(int(same.sum())), (t[same], u[same])), shape=(nt, nt))
+    _, label = connected_components(graph, directed=False)
+    by_label = np.argsort(label, kind="stable")  # triangles of each label, ascending
+    bounds = np.searchsorted(label[by_label], np.arange(label.max() + 2))
+    groups = [by_label[bounds[g]:bounds[g + 1]].tolist() for g in range(len(bounds) - 1)]
+    return sorted(groups, key=lambda g: g[0])
+
+
+def _triangles(points: np.ndarray, idx: np.ndarray, n0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_polygon`` for many triangles at once: ``idx`` (m, 3) sorted vertex indices, ``n0`` (m, 3)."""
+    pts = points[idx]
+    c = pts.mean(axis=1)
+    u = pts[:, 0] - c
+    u -= np.einsum("ij,ij->i", u, n0)[:, None] * n0
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    w = np.cross(n0, u)
+    d = pts - c[:, None]
+    ang = np.arctan2(np.einsum("ijk,ik->ij", d, w), np.einsum("ijk,ik->ij", d, u))
+    order = np.take_along_axis(idx, np.argsort(ang, axis=1), axis=1)
+    poly = points[order]
+    nn = np.cross(poly, np.roll(poly, -1, axis=1)).sum(axis=1)
+    nn /= np.linalg.norm(nn, axis=1, keepdims=True)
+    return order, nn, np.einsum("ijk,ik->ij", poly, nn).mean(axis=1)
+
+
+def _newell(body: np.ndarray, faces: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals and offsets of the ordered polygons ``faces`` of the points ``body`` (Newell's method)."""
+    normals = np.empty((len(faces), 3))
+    offsets = np.empty(len(faces))
+    if len(faces) <= _FAST_HULL:
+        for k, f in enumerate(faces):
+            poly = body[f]
+            nn = np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0)
+            nn /= np.linalg.norm(nn)
+            normals[k] = nn
+            offsets[k] = float(np.mean(poly @ nn))
+        return normals, offsets
+    sizes = np.array([len(f) for f in faces])
+    for m in np.unique(sizes):  # faces of m vertices at once
+        which = np.flatnonzero(sizes == m)
+        poly = body[np.array([faces[k] for k in which])]
+        nn = np.cross(poly, np.roll(poly, -1, axis=1)).sum(axis=1)
+        nn /= np.linalg.norm(nn, axis=1, keepdims=True)
+        normals[which] = nn
+        offsets[which] = np.einsum("ijk,ik->ij", poly, nn).mean(axis=1)
+    return normals, offsets
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,10 +301,14 @@ class ConvexPolyhedron:
     # ---- construction -------------------------------------------------------------------------------------
     @classmethod
     def from_vertices(cls, points) -> ConvexPolyhedron:
-        """The convex hull of ``points`` ((n, 3), n >= 4, not all coplanar), in its principal frame."""
+        """The convex hull of ``points`` ((n, 3), 4 <= n <= ``MAX_SHAPE_VERTICES``, not all coplanar), in its
+        principal frame."""
         pts = np.asarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 4:
             raise ValueError(f"need an (n, 3) array of n >= 4 points, got shape {pts.shape}")
+        if len(pts) > MAX_SHAPE_VERTICES:
+            raise ValueError(f"{len(pts):,} points; a particle shape is the convex hull of at most "
+                             f"{MAX_SHAPE_VERTICES:,}: simplify the point set first")
         if not np.all(np.isfinite(pts)):
             raise ValueError("points must be finite")
         try:
@@ -208,13 +319,7 @@ class ConvexPolyhedron:
         rot, moments = _principal_axes(j_in)
         body = (verts - cen) @ rot.T
         # normals and offsets again in the body frame, from the ordered polygons (Newell)
-        normals, offsets = [], []
-        for f in faces:
-            poly = body[f]
-            nn = np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0)
-            nn /= np.linalg.norm(nn)
-            normals.append(nn)
-            offsets.append(float(np.mean(poly @ nn)))
+        normals, offsets = _newell(body, faces)
         return cls(
             vertices=body,
             faces=tuple(np.asarray(f, dtype=np.int32) for f in faces),
@@ -283,19 +388,26 @@ class ConvexPolyhedron:
     @classmethod
     def load(cls, path, *, scale: float = 1.0) -> ConvexPolyhedron:
         """The convex hull of the vertices of an OBJ (``v`` lines) or STL (ASCII or binary) file, times
-        ``scale`` (for example 1e-3 for a file in mm). A non-convex mesh gives its hull."""
+        ``scale`` (for example 1e-3 for a file in mm). A non-convex mesh gives its hull.
+
+        At most ``MAX_SHAPE_VERTICES`` vertices (an OBJ's ``v`` lines, an STL's distinct vertices); a larger file
+        is refused (``ValueError`` naming the file and the count) after a scan of its bytes (an OBJ's ``v`` lines
+        counted, an STL's triangle count read from its header or its ``vertex`` lines counted), before any number
+        is parsed or a hull computed."""
         p = Path(path)
-        data = p.read_bytes()
         suffix = p.suffix.lower()
-        if suffix == ".obj":
-            pts = _read_obj(data)
-        elif suffix == ".stl":
-            pts = _read_stl(data)
-        else:
+        if suffix not in (".obj", ".stl"):
             raise ValueError(f"{p}: unknown mesh format {suffix!r} (expected .obj or .stl)")
+        _check_mesh_size(p, suffix)
+        data = p.read_bytes()
+        pts = _read_obj(data) if suffix == ".obj" else _read_stl(data)
         if len(pts) == 0:
             raise ValueError(f"{p}: no vertices found")
-        return cls.from_vertices(np.unique(pts * scale, axis=0))
+        pts = np.unique(pts * scale, axis=0)
+        if len(pts) > MAX_SHAPE_VERTICES:
+            raise ValueError(f"{p}: {len(pts):,} distinct vertices; a particle shape may have at most "
+                             f"{MAX_SHAPE_VERTICES:,}: {_SIMPLIFY}")
+        return cls.from_vertices(pts)
 
     # ---- derived quantities -------------------------------------------------------------------------------
     @property
@@ -338,6 +450,46 @@ class ConvexPolyhedron:
             poly = self.vertices[f]
             out.append(0.5 * float(np.dot(np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0), n)))
         return np.array(out)
+
+
+def _count(path: Path, keys: tuple[bytes, ...], *, lower: bool = False, chunk: int = 1 << 24) -> int:
+    """How often the byte strings ``keys`` occur in the file (summed), read in chunks: memory stays flat and a
+    100 MB file takes a fraction of a second. The file is read as if it began with a newline (so ``b"\\nv "``
+    counts a first line ``v ...``); ``lower``: case-insensitive (keys in lower case). No key may overlap itself."""
+    n = 0
+    keep = max(len(k) for k in keys) - 1  # a match across two chunks has at most this many bytes in the first
+    tail = b"\n"
+    with open(path, "rb") as f:
+        while True:
+            block = f.read(chunk)
+            if not block:
+                return n
+            buf = tail + (block.lower() if lower else block)
+            # a match lying wholly in the tail was counted with the previous chunk
+            n += sum(buf.count(k) - tail.count(k) for k in keys)
+            tail = buf[-keep:]
+
+
+def _check_mesh_size(p: Path, suffix: str) -> None:
+    """Refuse a mesh file with more than ``MAX_SHAPE_VERTICES`` vertices from a scan of its bytes (no parsing)."""
+    cap = MAX_SHAPE_VERTICES
+    if suffix == ".obj":
+        n = _count(p, (b"\nv ", b"\nv\t"))
+        if n > cap:
+            raise ValueError(f"{p}: {n:,} vertices ('v' lines); a particle shape may have at most {cap:,}: "
+                             f"{_SIMPLIFY}")
+        return
+    size = os.path.getsize(p)
+    binary = False
+    if size >= 84:
+        with open(p, "rb") as f:
+            (n_tri,) = struct.unpack_from("<I", f.read(84), 80)
+        binary = size == 84 + 50 * n_tri  # the test _read_stl makes
+    if not binary:  # ASCII: three "vertex" lines per triangle
+        n_tri = _count(p, (b"vertex",), lower=True) // 3
+    if n_tri > _MAX_STL_TRIANGLES:
+        raise ValueError(f"{p}: {n_tri:,} triangles (about {n_tri // 2:,} vertices); a particle shape may have at "
+                         f"most {cap:,} vertices: {_SIMPLIFY}")
 
 
 def _read_obj(data: bytes) -> np.ndarray:
