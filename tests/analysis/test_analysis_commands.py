@@ -106,7 +106,8 @@ def test_write_report_is_self_contained(results, tmp_path):
     parser = _Collector()
     parser.feed(text)
     assert parser.tags.count("img") >= 5
-    assert not parser.hrefs and "<script" not in text and "<link" not in text
+    assert all(h.startswith("#") for h in parser.hrefs)  # links only within the page (its contents)
+    assert "<script" not in text and "<link" not in text
     for src in parser.srcs:  # every figure is embedded
         m = re.match(r"data:(image/png|image/svg\+xml);base64,(.+)$", src)
         assert m, src[:60]

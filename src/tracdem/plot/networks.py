@@ -6,9 +6,12 @@ chosen quantity (``force`` = total ``|F|`` in N, ``area`` in m^2, ``traction`` =
 name of ``tracdem.analysis.quantities.QUANTITIES``). A wall contact has a single segment, from the centre of
 ``i`` to the contact point. Everything is projected onto a plane (default ``"xy"``, the paper's view with ``y``
 up; any ordered pair of ``x``, ``y``, ``z``, or a pair of 3-vectors ``(u, v)``). Particle outlines are drawn
-underneath: circles of the particles' radii, or polygons from ``outlines`` (for polyhedra: a callable
-``outlines(frame)`` or a sequence with, per particle, world-frame vertices ``(k, 3)`` whose projected convex
-hull is drawn, or a ready ``(k, 2)`` polygon in the plane's coordinates).
+underneath, by ``draw_particles`` in every figure: circles of the particles' radii, or polygons from ``outlines``
+(for polyhedra: a callable ``outlines(frame)`` or a sequence with, per particle, world-frame vertices ``(k, 3)``
+whose projected convex hull is drawn, a ready ``(k, 2)`` polygon in the plane's coordinates, or ``None`` for a
+sphere, drawn as its circle; ``shape_outlines(results.static)`` gives the callable for a results file, spheres
+and polyhedra mixed). A contact's line is never thinner than ``MIN_CONTACT_WIDTH`` (0.6 pt), so the weakest
+contact of a network stays visible.
 
 Main entry points: ``draw_network`` (one panel), ``draw_speed`` (particles coloured by speed, the paper's left
 column), ``plot_networks`` (the networks of one frame side by side with a shared layout, one colour bar each),
@@ -35,6 +38,10 @@ from tracdem.core.frame import Frame
 
 AXES = {"x": 0, "y": 1, "z": 2}
 NETWORK_CMAP = "turbo"
+#: the thinnest line of a contact (points): the smallest value of a network is drawn this wide, not thinner
+MIN_CONTACT_WIDTH = 0.6
+#: vertices of the polygon that stands for a sphere's circle among polyhedra
+CIRCLE_VERTICES = 48
 
 
 def _mpl():
@@ -91,8 +98,9 @@ def convex_hull_2d(pts: np.ndarray) -> np.ndarray:
 
 def shape_outlines(static: dict) -> Any:
     """Outlines of polyhedra from a results file's static data (``particle_shape``, ``shape_vertices``,
-    ``shape_vertex_start``): a callable giving, per particle of a frame, its world-frame vertices. ``None`` for
-    spheres (the outlines are then circles)."""
+    ``shape_vertex_start``): a callable giving, per particle of a frame, its world-frame vertices, or ``None``
+    for a sphere (``particle_shape == -1``: drawn as its circle, so mixed scenes show both). ``None`` when the run
+    has only spheres (the outlines are then circles)."""
     if "shape_vertices" not in static:
         return None
     from scipy.spatial.transform import Rotation
@@ -104,23 +112,38 @@ def shape_outlines(static: dict) -> Any:
     def outlines(frame: Frame) -> list[np.ndarray]:
         p = frame.particles
         rot = Rotation.from_quat(np.asarray(p.orientation, np.float64).reshape(-1, 4)) if len(p) else None
-        out = []
+        out: list[np.ndarray | None] = []
         for row, pid in enumerate(np.asarray(p.id, np.int64)):
-            s = shape_of[pid]
-            out.append(rot[row].apply(verts[start[s]:start[s + 1]]) + p.position[row])
+            s = int(shape_of[pid]) if 0 <= pid < shape_of.size else -1
+            if s < 0:  # a sphere
+                out.append(None)
+            else:
+                out.append(rot[row].apply(verts[start[s]:start[s + 1]]) + p.position[row])
         return out
 
     return outlines
 
 
+def circle_polygon(centre: np.ndarray, radius: float, n: int = CIRCLE_VERTICES) -> np.ndarray:
+    """(n, 2) polygon of the circle of ``radius`` around the 2-D ``centre``."""
+    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    return np.asarray(centre, np.float64).reshape(1, 2) + float(radius) * np.column_stack([np.cos(a), np.sin(a)])
+
+
 def outline_polygons(frame: Frame, outlines: Any, plane: Any = "xy") -> list[np.ndarray]:
-    """The 2-D polygons of ``outlines`` (callable or sequence, see the module docstring) for every particle."""
+    """The 2-D polygons of ``outlines`` (callable or sequence, see the module docstring) for every particle; a
+    ``None`` entry (a sphere) gives the circle of the particle's radius."""
     items = outlines(frame) if callable(outlines) else outlines
     items = list(items)
     if len(items) != len(frame.particles):
         raise ValueError(f"outlines: expected one entry per particle ({len(frame.particles)}), got {len(items)}")
     out = []
-    for v in items:
+    p = frame.particles
+    for row, v in enumerate(items):
+        if v is None:
+            centre = project(np.asarray(p.position, np.float64).reshape(-1, 3)[row], plane)[0]
+            out.append(circle_polygon(centre, float(np.asarray(p.radius, np.float64)[row])))
+            continue
         v = np.asarray(v, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] not in (2, 3):
             raise ValueError(f"an outline must be (k, 3) vertices or a (k, 2) polygon, got shape {v.shape}")
@@ -144,34 +167,42 @@ class NetworkArtists:
     particles: Any = None
 
 
-def _limits(frame: Frame, plane: Any, pad: float = 0.03) -> tuple[tuple[float, float], tuple[float, float]]:
+def _limits(frame: Frame, plane: Any, pad: float = 0.03,
+            outlines: Any = None) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axes limits that hold every particle: its circle, or with ``outlines`` its polygon (so polyhedra fill the
+    view rather than their bounding spheres)."""
     p = frame.particles
     if len(p) == 0:
         return (0.0, 1.0), (0.0, 1.0)
-    xy = project(p.position, plane)
-    r = np.asarray(p.radius, dtype=np.float64)[:, None]
-    lo, hi = (xy - r).min(axis=0), (xy + r).max(axis=0)
+    if outlines is not None:
+        pts = np.vstack(outline_polygons(frame, outlines, plane))
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+    else:
+        xy = project(p.position, plane)
+        r = np.asarray(p.radius, dtype=np.float64)[:, None]
+        lo, hi = (xy - r).min(axis=0), (xy + r).max(axis=0)
     span = np.maximum(hi - lo, 1e-12)
     lo, hi = lo - pad * span, hi + pad * span
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
-def _setup_axes(ax, frame: Frame, plane: Any, limits=None) -> None:
+def _setup_axes(ax, frame: Frame, plane: Any, limits=None, outlines: Any = None) -> None:
     _, labels = plane_basis(plane)
     ax.set_aspect("equal")
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
-    (x0, x1), (y0, y1) = limits if limits is not None else _limits(frame, plane)
+    (x0, x1), (y0, y1) = limits if limits is not None else _limits(frame, plane, outlines=outlines)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
 
 
 def draw_particles(
     ax, frame: Frame, *, plane: Any = "xy", outlines: Any = None, values: np.ndarray | None = None,
-    cmap: Any = None, norm: Any = None, facecolor: Any = "none", edgecolor: Any = "0.75", linewidth: float = 0.4,
+    cmap: Any = None, norm: Any = None, facecolor: Any = "none", edgecolor: Any = "0.6", linewidth: float = 0.5,
     zorder: float = 1.0,
 ):
-    """Particle outlines (circles, or the ``outlines`` polygons), optionally filled by ``values``."""
+    """Particle outlines (circles, or the ``outlines`` polygons: see the module docstring), optionally filled by
+    ``values``. The one function that draws particles, in every figure of this module."""
     from matplotlib.collections import EllipseCollection, PolyCollection
 
     p = frame.particles
@@ -234,7 +265,7 @@ def draw_network(
     scale: str = "linear",
     cmap: Any = NETWORK_CMAP,
     widen: bool = True,
-    widths: tuple[float, float] = (0.4, 3.0),
+    widths: tuple[float, float] = (MIN_CONTACT_WIDTH, 3.0),
     walls: bool = True,
     outlines: Any = None,
     particles: bool = True,
@@ -251,6 +282,8 @@ def draw_network(
     ``tracdem.analysis.quantities.threshold_value``). ``scale``: ``"linear"`` or ``"log"`` colours (log drops
     values <= 0). The colour limits are the drawn values' minimum and maximum unless ``vmin`` / ``vmax`` or a
     ``norm`` is given. ``walls``: draw wall contacts (one segment). ``particles``: outlines underneath.
+    ``widths``: line widths (pt) of the smallest and the largest value (``widen``); no line is thinner than
+    ``MIN_CONTACT_WIDTH``.
     """
     from matplotlib.collections import LineCollection
 
@@ -289,12 +322,13 @@ def draw_network(
     sv = np.asarray(seg_vals, dtype=np.float64)
     segs = list(segs) if segs.shape[0] == 0 else segs
     lw = widths[0] + (widths[1] - widths[0]) * _fraction(norm, sv) if widen else np.full(sv.shape, widths[0] + 0.6)
+    lw = np.maximum(lw, MIN_CONTACT_WIDTH)
     lines = LineCollection(segs, cmap=cmap, norm=norm, linewidths=lw if sv.size else 1.0, zorder=3,
                            capstyle="round")
     lines.set_array(sv)
     ax.add_collection(lines)
     part = draw_particles(ax, frame, plane=plane, outlines=outlines) if particles else None
-    _setup_axes(ax, frame, plane, limits)
+    _setup_axes(ax, frame, plane, limits, outlines)
     cb = None
     if colorbar:
         cb = ax.figure.colorbar(lines, ax=ax, shrink=0.85, label=q.axis_label)
@@ -303,7 +337,7 @@ def draw_network(
             else f" above the {threshold}"
         title = f"{q.label} network{strong}\nt = {frame.time:.4g} s, {rows.size} contacts"
     if title:
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, fontsize="medium")
     return NetworkArtists(quantity=quantity_name, lines=lines, contacts=rows, values=vals,
                           segment_contacts=np.asarray(seg_rows, dtype=np.int64), norm=norm, colorbar=cb,
                           particles=part)
@@ -320,13 +354,13 @@ def draw_speed(
         norm = make_norm(v, "linear", vmin, vmax)
     coll = draw_particles(ax, frame, plane=plane, outlines=outlines, values=v, cmap=cmap, norm=norm,
                           edgecolor="face", linewidth=0.2)
-    _setup_axes(ax, frame, plane, limits)
+    _setup_axes(ax, frame, plane, limits, outlines)
     if colorbar:
         ax.figure.colorbar(coll, ax=ax, shrink=0.85, label="speed |v| (m/s)")
     if title is None:
         title = f"speed\nt = {frame.time:.4g} s, {len(frame.particles)} particles"
     if title:
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, fontsize="medium")
     return coll
 
 
@@ -352,11 +386,11 @@ def draw_chains(
     ax.add_collection(lc)
     if particles:
         draw_particles(ax, frame, plane=plane, outlines=outlines)
-    _setup_axes(ax, frame, plane, limits)
+    _setup_axes(ax, frame, plane, limits, outlines)
     if title is None:
         title = f"{getattr(chains, 'weighting', '')} chains: {len(lines)}\nt = {frame.time:.4g} s"
     if title:
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, fontsize="medium")
     return lc
 
 
@@ -385,7 +419,7 @@ def plot_networks(
     frame = load_frame(source, k)
     names = list(quantities)
     ncol = len(names) + (1 if speed else 0)
-    xl, yl = _limits(frame, plane)
+    xl, yl = _limits(frame, plane, outlines=outlines)
     aspect = (yl[1] - yl[0]) / max(xl[1] - xl[0], 1e-300)
     height = float(np.clip(panel_size * aspect, 0.5 * panel_size, 1.6 * panel_size)) + 0.9
     fig, axes = plt.subplots(1, ncol, figsize=(panel_size * ncol + 0.9 * ncol, height), dpi=dpi,
@@ -471,8 +505,9 @@ def sequence_norms(frames: Sequence[Frame], quantities: Sequence[str], *, thresh
     return out
 
 
-def _union_limits(frames: Sequence[Frame], plane: Any):
-    lims = [_limits(fr, plane) for fr in frames if len(fr.particles)]
+def _union_limits(frames: Sequence[Frame], plane: Any, outlines: Any = None):
+    lims = [_limits(fr, plane, outlines=outlines if callable(outlines) or outlines is None else None)
+            for fr in frames if len(fr.particles)]
     if not lims:
         return (0.0, 1.0), (0.0, 1.0)
     return ((min(a[0][0] for a in lims), max(a[0][1] for a in lims)),
@@ -504,7 +539,7 @@ def plot_sequence(
     frs = _frame_list(source, frames)
     rows = (["speed"] if speed else []) + list(quantities)
     norms = sequence_norms(frs, quantities, threshold=threshold, scale=scale, walls=walls, percentile=percentile)
-    xl, yl = _union_limits(frs, plane)
+    xl, yl = _union_limits(frs, plane, outlines)
     aspect = (yl[1] - yl[0]) / max(xl[1] - xl[0], 1e-300)
     h = float(np.clip(panel_size * aspect, 0.4 * panel_size, 1.6 * panel_size)) + 0.6
     fig, axes = plt.subplots(len(rows), len(frs), figsize=(panel_size * len(frs) + 1.2, h * len(rows)), dpi=dpi,
@@ -527,7 +562,8 @@ def plot_sequence(
                 ax.set_xlabel("")
         label = "speed |v| (m/s)" if name == "speed" else quantity(name).axis_label
         sm = cm.ScalarMappable(norm=norms[name], cmap="viridis" if name == "speed" else cmap)
-        fig.colorbar(sm, ax=list(axes[r]), shrink=0.9, label=label, extend=getattr(norms[name], "extend", "neither"))
+        fig.colorbar(sm, ax=list(axes[r]), shrink=0.9, label=label,
+                     extend=getattr(norms[name], "extend", "neither"))
     fig.sequence_norms = norms
     return fig
 
@@ -596,7 +632,7 @@ def write_animation(
     if not frs:
         raise ValueError("no frames to animate")
     norms = sequence_norms(frs, [quantity_name], threshold=threshold, scale=scale, walls=walls)
-    lims = _union_limits(frs, plane)
+    lims = _union_limits(frs, plane, outlines)
     ncol = 2 if speed else 1
     fig, axes = plt.subplots(1, ncol, figsize=(panel_size * ncol + 1.0, panel_size), dpi=dpi, squeeze=False,
                              layout="constrained")
@@ -633,8 +669,9 @@ def close(fig) -> None:
 
 
 __all__ = [
-    "NetworkArtists", "animation_writer", "close", "convex_hull_2d", "draw_chains", "draw_network",
+    "CIRCLE_VERTICES", "MIN_CONTACT_WIDTH", "NetworkArtists", "animation_writer", "circle_polygon", "close",
+    "convex_hull_2d", "draw_chains", "draw_network",
     "draw_particles",
     "draw_speed", "make_norm", "outline_polygons", "plane_basis", "plot_networks", "plot_sequence", "project",
-    "save_figure", "sequence_norms", "write_animation",
+    "save_figure", "sequence_norms", "shape_outlines", "write_animation",
 ]

@@ -1,6 +1,9 @@
 """A picture of one frame of a results folder: particles projected on a plane, coloured by speed, with the
 contact force network drawn over them (segments i -> contact point -> j, width and colour by |force|).
 
+Particles are drawn by ``tracdem.plot.networks.draw_particles`` with the outlines of ``shape_outlines``, as in
+every other figure: circles for spheres, the projected convex hulls of polyhedra, both in a mixed scene.
+
     python -m tracdem.plot.snapshot RESULTS_DIR [--frame -1] [--plane xy] [--out picture.png]
 """
 
@@ -20,50 +23,23 @@ def draw_frame(results_dir: Path, out: Path, *, frame: int = -1, plane: str = "x
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection, PatchCollection
-    from matplotlib.patches import Circle
 
     from tracdem.io.results import open_results
+    from tracdem.plot.networks import _limits, draw_network, draw_speed, shape_outlines
 
-    a, b = PLANES[plane]
+    if plane not in PLANES:
+        raise ValueError(f"plane must be one of {', '.join(sorted(PLANES))}, got {plane!r}")
     with open_results(results_dir) as res:
         fr = res.frame(frame)
+        outlines = shape_outlines(res.static)
     p = fr.particles
-    c = fr.contacts
     fig, axes = plt.subplots(1, 2, figsize=(13, 6), constrained_layout=True)
-    speed = np.linalg.norm(p.velocity, axis=1)
-    for ax in axes:
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"{'xyz'[a]} (m)")
-        ax.set_ylabel(f"{'xyz'[b]} (m)")
-    circles = PatchCollection([Circle((x[a], x[b]), r) for x, r in zip(p.position, p.radius)], cmap="viridis")
-    circles.set_array(speed)
-    axes[0].add_collection(circles)
-    fig.colorbar(circles, ax=axes[0], label="speed (m/s)", shrink=0.8)
-    axes[0].set_title(f"particles, t = {fr.time:.3f} s ({len(p)} particles)")
-    outline = PatchCollection([Circle((x[a], x[b]), r) for x, r in zip(p.position, p.radius)],
-                              facecolor="none", edgecolor="0.8", linewidth=0.3)
-    axes[1].add_collection(outline)
-    pp = c.j >= 0
-    if np.any(pp):
-        row = {int(k): n for n, k in enumerate(p.id)}
-        xi = p.position[[row[int(k)] for k in c.i[pp]]]
-        xj = p.position[[row[int(k)] for k in c.j[pp]]]
-        pt = c.point[pp]
-        fmag = np.linalg.norm(c.force[pp], axis=1)
-        segs = np.concatenate([np.stack([xi[:, [a, b]], pt[:, [a, b]]], 1), np.stack([pt[:, [a, b]], xj[:, [a, b]]], 1)])
-        mag2 = np.concatenate([fmag, fmag])
-        lc = LineCollection(segs, cmap="inferno_r", linewidths=0.5 + 3.0 * mag2 / max(mag2.max(), 1e-300))
-        lc.set_array(mag2)
-        lc.set_clim(0.0, float(mag2.max()))
-        axes[1].add_collection(lc)
-        fig.colorbar(lc, ax=axes[1], label="|contact force| (N)", shrink=0.8)
-    axes[1].set_title(f"force chain network ({int(np.sum(pp))} particle contacts)")
-    for ax in axes:
-        lo = p.position.min(axis=0) - p.radius.max()
-        hi = p.position.max(axis=0) + p.radius.max()
-        ax.set_xlim(lo[a], hi[a])
-        ax.set_ylim(lo[b], hi[b])
+    limits = _limits(fr, plane, outlines=outlines)
+    draw_speed(axes[0], fr, plane=plane, outlines=outlines, limits=limits,
+               title=f"particles, t = {fr.time:.3f} s ({len(p)} particles)")
+    n_pairs = int(np.sum(np.asarray(fr.contacts.j) >= 0))
+    draw_network(axes[1], fr, "force", plane=plane, outlines=outlines, walls=False,
+                 widths=(0.6, 3.5), limits=limits, title=f"force chain network ({n_pairs} particle contacts)")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
