@@ -479,6 +479,9 @@ class Simulation:
                  "inlet_rng": json.dumps([r.bit_generator.state for r in self._inlet_rng]),
                  "skin": self.skin, "max_speed": self.max_speed, "sort_every": self.sort_every,
                  "last_sort_step": -1 if self._last_sort_step is None else int(self._last_sort_step)}
+        from tracdem.io.checkpoint import scene_checkpoint_attrs
+
+        attrs.update(scene_checkpoint_attrs(self.scene))  # which scenario it belongs to (checked on resume)
         return arrays, attrs
 
     def save_checkpoint(self, path: Path) -> None:
@@ -487,10 +490,14 @@ class Simulation:
         arrays, attrs = self.checkpoint_arrays()
         write_checkpoint(Path(path), arrays, attrs)
 
-    def load_checkpoint(self, path: Path) -> None:
-        from tracdem.io.checkpoint import read_checkpoint
+    def load_checkpoint(self, path: Path, *, check: bool = True) -> None:
+        """Load a checkpoint of this simulation's scenario; one of another scenario raises ``ScenarioError``
+        ("checkpoint") naming what differs (``check=False``: already checked)."""
+        from tracdem.io.checkpoint import check_checkpoint, read_checkpoint
 
         arrays, attrs = read_checkpoint(Path(path))
+        if check:
+            check_checkpoint(self.scene, attrs, arrays=arrays, source=Path(path))
         self.state.load(arrays)
         self.model.arrange(self.state.slot_id_np)
         self.contacts.load(arrays)
@@ -509,16 +516,19 @@ class Simulation:
     @classmethod
     def from_checkpoint(cls, out_dir: Path, *, device: str | None = None) -> "Simulation":
         """Rebuild the simulation of a results folder (its scenario.toml) and load its checkpoint."""
-        from tracdem.io.checkpoint import read_checkpoint
+        from tracdem.io.checkpoint import check_checkpoint, read_checkpoint
         from tracdem.io.scenario import load_scenario
 
         out_dir = Path(out_dir)
         scenario = load_scenario(out_dir / "scenario.toml")
-        _, attrs = read_checkpoint(out_dir / CHECKPOINT_NAME)
+        arrays, attrs = read_checkpoint(out_dir / CHECKPOINT_NAME)
+        # refuse a checkpoint of another scenario before building anything (ScenarioError naming the difference)
+        check_checkpoint(scenario.scene, attrs, arrays=arrays, source=out_dir / CHECKPOINT_NAME)
+        del arrays
         sim = cls(scenario.scene, dt=float(attrs["dt"]), device=device or scenario.run.device, force_dt=True,
                   skin=float(attrs["skin"]), seed=int(attrs["seed"]), max_speed=float(attrs["max_speed"]),
                   sort_every=int(attrs["sort_every"]) if "sort_every" in attrs else None)
-        sim.load_checkpoint(out_dir / CHECKPOINT_NAME)
+        sim.load_checkpoint(out_dir / CHECKPOINT_NAME, check=False)
         sim.scenario = scenario
         return sim
 
@@ -580,8 +590,14 @@ class Simulation:
             folder_lock = prepare_results_folder(out_dir, overwrite=overwrite, resume=resume)
         try:
             if out_dir is not None:
+                if scenario_text is None and not (out_dir / "scenario.toml").exists():
+                    # a run started from Python: its scene and settings as a scenario, so that it can be resumed
+                    from tracdem.io.scene_toml import run_scenario_text
+
+                    scenario_text = run_scenario_text(self, until, output_interval=output_interval,
+                                                      checkpoint_interval=checkpoint_interval, vtk=vtk)
                 if scenario_text is not None and not (out_dir / "scenario.toml").exists():
-                    (out_dir / "scenario.toml").write_text(scenario_text)
+                    (out_dir / "scenario.toml").write_text(scenario_text, encoding="utf-8")
                 static, attrs = self._static_output()
                 if scenario_text is not None:
                     attrs["scenario_toml"] = scenario_text
