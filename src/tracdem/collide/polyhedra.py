@@ -34,7 +34,6 @@ from tracdem.collide.sphere_polyhedron import sphere_polyhedron_geometry
 from tracdem.collide.spheres import sphere_wall_geometry
 from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.laws.spheres import sphere_contact_area, sphere_contact_law
-from tracdem.core.bundles import BodyArrays, PairList, StateArrays, WallRows
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.params import MODEL_ENERGY, ContactParams
 from tracdem.laws.polyhedra import polyhedron_contact_law
@@ -96,8 +95,14 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
 
     @wp.kernel(module="unique")
     def polyhedron_contacts(
-        bodies: BodyArrays,
+        # model
+        shape: wp.array(dtype=wp.int32),
         table: ShapeTable,
+        ref_area: wp.array(dtype=Real),
+        radius: wp.array(dtype=Real),
+        mass: wp.array(dtype=Real),
+        inertia: wp.array(dtype=Vec3),
+        material: wp.array(dtype=wp.int32),
         n_materials: int,
         pp: wp.array(dtype=ContactParams),
         pw: wp.array(dtype=ContactParams),
@@ -105,9 +110,22 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         pp_sp: wp.array(dtype=ContactParams),
         pw_s: wp.array(dtype=ContactParams),
         walls: Walls,
-        state: StateArrays,
-        pairs: PairList,
-        wrows: WallRows,
+        # state
+        active: wp.array(dtype=wp.int32),
+        pos: wp.array(dtype=Vec3),
+        quat: wp.array(dtype=Quat),
+        vel_pred: wp.array(dtype=Vec3),
+        omega_pred: wp.array(dtype=Vec3),
+        # contacts
+        pair_start: wp.array(dtype=wp.int32),
+        pair_count: wp.array(dtype=wp.int32),
+        pair_j: wp.array(dtype=wp.int32),
+        pair_hist: wp.array(dtype=Vec3),
+        pair_rhist: wp.array(dtype=Vec3),
+        wall_hist: wp.array(dtype=Vec3),
+        wall_rhist: wp.array(dtype=Vec3),
+        wall_mask: wp.array(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
         dt: Real,
         rolling: int,
         record: int,
@@ -115,37 +133,40 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         wall_rec: ContactRecords,
         pair_kind_out: wp.array(dtype=wp.int8),
         wall_kind_out: wp.array(dtype=wp.int8),
+        # accumulators
+        force: wp.array(dtype=Vec3),
+        torque: wp.array(dtype=Vec3),
     ):
         i = wp.tid()
-        if state.active[i] == 0:
+        if active[i] == 0:
             return
         vb = wp.zeros(shape=wp.static(n_vec), dtype=Vec3)
         rb = wp.zeros(shape=wp.static(n_real), dtype=Real)
         lay = scratch_layout(wp.static(small))
         zero = Real(0.0)
         zv = Vec3(zero, zero, zero)
-        xi = state.pos[i]
-        qi = state.quat[i]
+        xi = pos[i]
+        qi = quat[i]
         qi_inv = wp.quat_inverse(qi)
-        vi = state.vel_pred[i]
-        wi = state.omega_pred[i]
-        ri = bodies.radius[i]
-        mi = bodies.mass[i]
-        si = bodies.shape[i]
-        ii = min_moment(bodies.inertia, i)
-        mat_i = bodies.material[i]
+        vi = vel_pred[i]
+        wi = omega_pred[i]
+        ri = radius[i]
+        mi = mass[i]
+        si = shape[i]
+        ii = min_moment(inertia, i)
+        mat_i = material[i]
         f_i = zv
         t_i = zv
         p_same = pp[mat_i * n_materials + mat_i]
 
-        s0 = pairs.start[i]
-        for k in range(s0, s0 + pairs.count[i]):
-            j = pairs.j[k]
-            dx = state.pos[j] - xi
-            rj = bodies.radius[j]
+        s0 = pair_start[i]
+        for k in range(s0, s0 + pair_count[i]):
+            j = pair_j[k]
+            dx = pos[j] - xi
+            rj = radius[j]
             reach = ri + rj
             if wp.static(mixed_flag):
-                sj = bodies.shape[j]
+                sj = shape[j]
                 if si < 0 or sj < 0:
                     # a pair with a sphere: the sphere law, on the sphere's centre line (two spheres) or on the
                     # polyhedron's closest feature (tracdem.collide.sphere_polyhedron), as against a wall
@@ -167,7 +188,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                             h_i = Real(0.5) * (dist2 + ri * ri - rj * rj) / dist
                             arm_i = h_i * n
                             r_eff = ri * rj / reach
-                            p = pp_ss[mat_i * n_materials + bodies.material[j]]
+                            p = pp_ss[mat_i * n_materials + material[j]]
                             area = sphere_contact_area(p, h_i, ri, d, r_eff)
                             vol = lens_volume(ri, rj, dist)
                             touching = 1
@@ -177,42 +198,42 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                         if si >= 0:
                             sph = j
                             pol = i
-                        r_s = bodies.radius[sph]
-                        q_p = state.quat[pol]
-                        c_b = wp.quat_rotate(wp.quat_inverse(q_p), state.pos[sph] - state.pos[pol])
-                        q_b, dist_s, n_b, feature = sphere_polyhedron_geometry(table, bodies.shape[pol], c_b)
+                        r_s = radius[sph]
+                        q_p = quat[pol]
+                        c_b = wp.quat_rotate(wp.quat_inverse(q_p), pos[sph] - pos[pol])
+                        q_b, dist_s, n_b, feature = sphere_polyhedron_geometry(table, shape[pol], c_b)
                         d = r_s - dist_s
                         if d > zero:
                             n = wp.quat_rotate(q_p, n_b)  # from the sphere towards the polyhedron
                             if sph == j:
                                 n = -n
-                            arm_i = state.pos[pol] + wp.quat_rotate(q_p, q_b) - xi
+                            arm_i = pos[pol] + wp.quat_rotate(q_p, q_b) - xi
                             r_eff = r_s
-                            p = pp_sp[bodies.material[sph] * n_materials + bodies.material[pol]]
+                            p = pp_sp[material[sph] * n_materials + material[pol]]
                             area = sphere_contact_area(p, dist_s, r_s, d, r_s)
                             vol = cap_volume(r_s, d)
                             kind = KIND_SPHERE_POLYHEDRON
                             touching = 1
                     if touching == 0:
-                        pairs.hist[k] = zv
+                        pair_hist[k] = zv
                         if rolling == 1:
-                            pairs.rhist[k] = zv
+                            pair_rhist[k] = zv
                         if record == 1:
                             pair_rec.flag[k] = 0
                         continue
                     arm_j = arm_i - dx
-                    mj = bodies.mass[j]
-                    v_rel = (state.vel_pred[j] + wp.cross(state.omega_pred[j], arm_j)) - (vi + wp.cross(wi, arm_i))
-                    i_eff = rolling_inertia(p, bodies.inertia, ii, j)
-                    f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, state.omega_pred[j] - wi, pairs.hist[k],
-                                                          pairs.rhist[k], mi * mj / (mi + mj), r_eff, i_eff, dt)
+                    mj = mass[j]
+                    v_rel = (vel_pred[j] + wp.cross(omega_pred[j], arm_j)) - (vi + wp.cross(wi, arm_i))
+                    i_eff = rolling_inertia(p, inertia, ii, j)
+                    f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega_pred[j] - wi, pair_hist[k],
+                                                          pair_rhist[k], mi * mj / (mi + mj), r_eff, i_eff, dt)
                     if wp.static(cohesive_flag):
                         f = f - cohesion_attraction(p, area, d) * n
-                    pairs.hist[k] = h
+                    pair_hist[k] = h
                     if rolling == 1:
-                        pairs.rhist[k] = hr
-                    wp.atomic_add(state.force, j, f)
-                    wp.atomic_add(state.torque, j, wp.cross(arm_j, f) + m_roll)
+                        pair_rhist[k] = hr
+                    wp.atomic_add(force, j, f)
+                    wp.atomic_add(torque, j, wp.cross(arm_j, f) + m_roll)
                     f_i = f_i - f
                     t_i = t_i - wp.cross(arm_i, f) - m_roll
                     if record == 1:
@@ -227,31 +248,31 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
             rel_rot = qi
             if wp.length_sq(dx) < reach * reach:
                 rel = wp.quat_rotate(qi_inv, dx)
-                rel_rot = qi_inv * state.quat[j]
-                vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, bodies.shape[j], rel, rel_rot, vb, rb, lay)
+                rel_rot = qi_inv * quat[j]
+                vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, shape[j], rel, rel_rot, vb, rb, lay)
             area = wp.length(s_b)
             if vol <= zero or area <= zero:
-                pairs.hist[k] = zv
+                pair_hist[k] = zv
                 if rolling == 1:
-                    pairs.rhist[k] = zv
+                    pair_rhist[k] = zv
                 if record == 1:
                     pair_rec.flag[k] = 0
                 continue
             n = wp.quat_rotate(qi, s_b / area)
             arm_i = wp.quat_rotate(qi, c_b)
             arm_j = arm_i - dx
-            mj = bodies.mass[j]
-            v_rel = (state.vel_pred[j] + wp.cross(state.omega_pred[j], arm_j)) - (vi + wp.cross(wi, arm_i))
-            p = pair_params(pp, p_same, n_materials, mat_i, bodies.material[j])
-            i_eff = rolling_inertia(p, bodies.inertia, ii, j)
-            a_ref = wp.min(bodies.ref_area[i], bodies.ref_area[j])
-            f, m_roll, h, hr = polyhedron_contact_law(p, vol, area, n, v_rel, state.omega_pred[j] - wi, pairs.hist[k], pairs.rhist[k],
+            mj = mass[j]
+            v_rel = (vel_pred[j] + wp.cross(omega_pred[j], arm_j)) - (vi + wp.cross(wi, arm_i))
+            p = pair_params(pp, p_same, n_materials, mat_i, material[j])
+            i_eff = rolling_inertia(p, inertia, ii, j)
+            a_ref = wp.min(ref_area[i], ref_area[j])
+            f, m_roll, h, hr = polyhedron_contact_law(p, vol, area, n, v_rel, omega_pred[j] - wi, pair_hist[k], pair_rhist[k],
                                                       mi * mj / (mi + mj), ri * rj / reach, i_eff, a_ref, dt)
             if wp.static(cohesive_flag):
                 f = f - cohesion_attraction(p, area, vol / area) * n  # at the overlap centroid, with the rest
-            pairs.hist[k] = h
+            pair_hist[k] = h
             if rolling == 1:
-                pairs.rhist[k] = hr
+                pair_rhist[k] = hr
             f_arm = f  # the part of the force applied at the overlap centroid
             m_i = zv
             m_j = zv
@@ -260,20 +281,20 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 f_arm = f - wp.quat_rotate(qi, w1 * s_b)
                 m_i = wp.quat_rotate(qi, -w1 * g_b)
                 m_j = wp.quat_rotate(qi, w1 * (g_b - wp.cross(rel, s_b)))
-            wp.atomic_add(state.force, j, f)
-            wp.atomic_add(state.torque, j, wp.cross(arm_j, f_arm) + m_j + m_roll)
+            wp.atomic_add(force, j, f)
+            wp.atomic_add(torque, j, wp.cross(arm_j, f_arm) + m_j + m_roll)
             f_i = f_i - f
             t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
             if record == 1:
                 write_record(pair_rec, k, xi + arm_i, n, vol / area, vol, area, f)
                 tol = vol / area
-                n_in = vertices_inside(table, si, bodies.shape[j], rel, rel_rot, tol)
+                n_in = vertices_inside(table, si, shape[j], rel, rel_rot, tol)
                 qj_inv = wp.quat_inverse(rel_rot)
-                n_in += vertices_inside(table, bodies.shape[j], si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
+                n_in += vertices_inside(table, shape[j], si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
                 pair_kind_out[k] = wp.int8(pair_kind(n_in))
 
-        mask = wrows.mask[i]
-        near = wrows.near[i]
+        mask = wall_mask[i]
+        near = wall_near[i]
         new_mask = int(0)
         for w in range(walls.count):
             slot = i * walls.count + w
@@ -288,18 +309,18 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                         q_w, s_w, n_w = sphere_wall_geometry(walls, w, xi)
                         d_w = ri - s_w
                     if d_w <= zero or wp.length_sq(n_w) == zero:
-                        end_wall_contact(wrows, wall_rec, slot, (mask >> w) & 1, record)
+                        end_wall_contact(wall_hist, wall_rhist, wall_rec, slot, (mask >> w) & 1, record)
                         continue
                     new_mask = new_mask | (1 << w)
                     arm_w = q_w - xi
                     pws = wall_params(pw_s, n_materials, mat_i, walls, w)
                     f, m_roll, h, hr = sphere_contact_law(pws, d_w, n_w, -(vi + wp.cross(wi, arm_w)), -wi,
-                                                          wrows.hist[slot], wrows.rhist[slot], mi, ri, ii, dt)
+                                                          wall_hist[slot], wall_rhist[slot], mi, ri, ii, dt)
                     area_w = sphere_contact_area(pws, s_w, ri, d_w, ri)
                     if wp.static(cohesive_flag):
                         f = f - cohesion_attraction(pws, area_w, d_w) * n_w
-                    wrows.hist[slot] = h
-                    wrows.rhist[slot] = hr
+                    wall_hist[slot] = h
+                    wall_rhist[slot] = hr
                     f_i = f_i - f
                     t_i = t_i - wp.cross(arm_w, f) - m_roll
                     if record == 1:
@@ -333,20 +354,20 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                     vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, ps, rel, rel_rot, vb, rb, lay)
             area = wp.length(s_b)
             if vol <= zero or area <= zero:
-                end_wall_contact(wrows, wall_rec, slot, (mask >> w) & 1, record)
+                end_wall_contact(wall_hist, wall_rhist, wall_rec, slot, (mask >> w) & 1, record)
                 continue
             new_mask = new_mask | (1 << w)
             n = wp.quat_rotate(qi, s_b / area)
             arm_i = wp.quat_rotate(qi, c_b)
             v_rel = -(vi + wp.cross(wi, arm_i))
-            a_ref = bodies.ref_area[i]
+            a_ref = ref_area[i]
             pwp = wall_params(pw, n_materials, mat_i, walls, w)
-            f, m_roll, h, hr = polyhedron_contact_law(pwp, vol, area, n, v_rel, -wi, wrows.hist[slot], wrows.rhist[slot],
+            f, m_roll, h, hr = polyhedron_contact_law(pwp, vol, area, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
                                                       mi, ri, ii, a_ref, dt)
             if wp.static(cohesive_flag):
                 f = f - cohesion_attraction(pwp, area, vol / area) * n
-            wrows.hist[slot] = h
-            wrows.rhist[slot] = hr
+            wall_hist[slot] = h
+            wall_rhist[slot] = hr
             f_arm = f
             m_i = zv
             if pwp.model == _MODEL_ENERGY:
@@ -375,9 +396,9 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 wall_kind_out[slot] = wp.int8(kind)
 
         if new_mask != mask:
-            wrows.mask[i] = new_mask
-        wp.atomic_add(state.force, i, f_i)
-        wp.atomic_add(state.torque, i, t_i)
+            wall_mask[i] = new_mask
+        wp.atomic_add(force, i, f_i)
+        wp.atomic_add(torque, i, t_i)
 
     return polyhedron_contacts
 

@@ -32,7 +32,6 @@ from __future__ import annotations
 import warp as wp
 
 from tracdem.collide.geometry import cap_volume, closest_point_polygon, lens_volume
-from tracdem.core.bundles import BodyArrays, PairList, StateArrays, WallRows
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.laws.params import ContactParams
@@ -88,12 +87,13 @@ def write_record(rec: ContactRecords, slot: int, point: Vec3, n: Vec3, d: Real, 
 
 
 @wp.func
-def end_wall_contact(wrows: WallRows, rec: ContactRecords, slot: int, had_history: int, record: int):
+def end_wall_contact(wall_hist: wp.array(dtype=Vec3), wall_rhist: wp.array(dtype=Vec3), rec: ContactRecords,
+                     slot: int, had_history: int, record: int):
     """Wall row ``slot`` has no contact this step: its histories are zeroed (when it held one) and, on a record
     step, its record is cleared."""
     if had_history != 0:
-        wrows.hist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
-        wrows.rhist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
+        wall_hist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
+        wall_rhist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
     if record == 1:
         rec.flag[slot] = 0
 
@@ -174,44 +174,60 @@ def near_walls(
 def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool, cohesive_flag: bool):
     @wp.kernel(module="unique")
     def sphere_contacts(
-        bodies: BodyArrays,
+        # model
+        radius: wp.array(dtype=Real),
+        mass: wp.array(dtype=Real),
+        inertia: wp.array(dtype=Vec3),
+        material: wp.array(dtype=wp.int32),
         n_materials: int,
         pp: wp.array(dtype=ContactParams),
-        state: StateArrays,
-        pairs: PairList,
+        # state
+        active: wp.array(dtype=wp.int32),
+        pos: wp.array(dtype=Vec3),
+        vel_pred: wp.array(dtype=Vec3),
+        omega_pred: wp.array(dtype=Vec3),
+        # contacts
+        pair_start: wp.array(dtype=wp.int32),
+        pair_count: wp.array(dtype=wp.int32),
+        pair_j: wp.array(dtype=wp.int32),
+        pair_hist: wp.array(dtype=Vec3),
+        pair_rhist: wp.array(dtype=Vec3),
         dt: Real,
         pair_rec: ContactRecords,
         touch: Real,
+        # accumulators
+        force: wp.array(dtype=Vec3),
+        torque: wp.array(dtype=Vec3),
     ):
         i = wp.tid()
-        if state.active[i] == 0:
+        if active[i] == 0:
             return
         zero = Real(0.0)
-        xi = state.pos[i]
-        vi = state.vel_pred[i]
-        wi = state.omega_pred[i]
-        ri = bodies.radius[i]
-        mi = bodies.mass[i]
-        ii = min_moment(bodies.inertia, i)
-        mat_i = bodies.material[i]
+        xi = pos[i]
+        vi = vel_pred[i]
+        wi = omega_pred[i]
+        ri = radius[i]
+        mi = mass[i]
+        ii = min_moment(inertia, i)
+        mat_i = material[i]
         f_i = Vec3(zero, zero, zero)
         t_i = Vec3(zero, zero, zero)
 
         p_same = pp[mat_i * n_materials + mat_i]
-        s0 = pairs.start[i]
-        for k in range(s0, s0 + pairs.count[i]):
-            j = pairs.j[k]
-            dx = state.pos[j] - xi
-            rj = bodies.radius[j]
+        s0 = pair_start[i]
+        for k in range(s0, s0 + pair_count[i]):
+            j = pair_j[k]
+            dx = pos[j] - xi
+            rj = radius[j]
             dist2 = wp.length_sq(dx)
             reach = ri + rj
             reach_t = reach
             if wp.static(cohesive_flag):
                 reach_t = reach + touch  # a cohesive law may reach beyond contact
             if dist2 >= reach_t * reach_t or dist2 == zero:
-                pairs.hist[k] = Vec3(zero, zero, zero)
+                pair_hist[k] = Vec3(zero, zero, zero)
                 if wp.static(rolling_flag):
-                    pairs.rhist[k] = Vec3(zero, zero, zero)
+                    pair_rhist[k] = Vec3(zero, zero, zero)
                 if wp.static(record_flag):
                     pair_rec.flag[k] = 0
                 continue
@@ -222,48 +238,48 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
             h_i = Real(0.5) * (dist2 + ri * ri - rj * rj) * inv_dist
             arm_i = h_i * n
             arm_j = arm_i - dx
-            mj = bodies.mass[j]
-            v_rel = (state.vel_pred[j] + wp.cross(state.omega_pred[j], arm_j)) - (vi + wp.cross(wi, arm_i))
+            mj = mass[j]
+            v_rel = (vel_pred[j] + wp.cross(omega_pred[j], arm_j)) - (vi + wp.cross(wi, arm_i))
             r_star = ri * rj / reach
             if wp.static(linear_flag):
                 # one linear contact set, no rolling resistance: no parameter lookup, no rolling part
-                f, h, fn_abs = linear_contact_law(p_same, d, n, v_rel, pairs.hist[k], mi * mj / (mi + mj), dt)
-                pairs.hist[k] = h
-                wp.atomic_add(state.force, j, f)
-                wp.atomic_add(state.torque, j, wp.cross(arm_j, f))
+                f, h, fn_abs = linear_contact_law(p_same, d, n, v_rel, pair_hist[k], mi * mj / (mi + mj), dt)
+                pair_hist[k] = h
+                wp.atomic_add(force, j, f)
+                wp.atomic_add(torque, j, wp.cross(arm_j, f))
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f)
                 if wp.static(record_flag):
                     write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
                                  sphere_contact_area(p_same, h_i, ri, d, r_star), f)
             else:
-                p = pair_params(pp, p_same, n_materials, mat_i, bodies.material[j])
-                i_eff = rolling_inertia(p, bodies.inertia, ii, j)
+                p = pair_params(pp, p_same, n_materials, mat_i, material[j])
+                i_eff = rolling_inertia(p, inertia, ii, j)
                 f = Vec3(zero, zero, zero)
                 m_roll = Vec3(zero, zero, zero)
                 h = Vec3(zero, zero, zero)
                 hr = Vec3(zero, zero, zero)
                 if wp.static(cohesive_flag):
                     if d > zero:  # within the touch distance, not yet overlapping: the attraction alone
-                        f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, state.omega_pred[j] - wi, pairs.hist[k],
-                                                              pairs.rhist[k], mi * mj / (mi + mj), r_star, i_eff, dt)
+                        f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega_pred[j] - wi, pair_hist[k],
+                                                              pair_rhist[k], mi * mj / (mi + mj), r_star, i_eff, dt)
                     f = f - cohesion_attraction(p, sphere_contact_area(p, h_i, ri, d, r_star), d) * n
                 else:
-                    f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, state.omega_pred[j] - wi, pairs.hist[k], pairs.rhist[k],
+                    f, m_roll, h, hr = sphere_contact_law(p, d, n, v_rel, omega_pred[j] - wi, pair_hist[k], pair_rhist[k],
                                                           mi * mj / (mi + mj), r_star, i_eff, dt)
-                pairs.hist[k] = h
+                pair_hist[k] = h
                 if wp.static(rolling_flag):
-                    pairs.rhist[k] = hr
+                    pair_rhist[k] = hr
                 t_j = wp.cross(arm_j, f) + m_roll
-                wp.atomic_add(state.force, j, f)
-                wp.atomic_add(state.torque, j, t_j)
+                wp.atomic_add(force, j, f)
+                wp.atomic_add(torque, j, t_j)
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f) - m_roll
                 if wp.static(record_flag):
                     write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
                                  sphere_contact_area(p, h_i, ri, d, r_star), f)
-        wp.atomic_add(state.force, i, f_i)
-        wp.atomic_add(state.torque, i, t_i)
+        wp.atomic_add(force, i, f_i)
+        wp.atomic_add(torque, i, t_i)
 
     return sphere_contacts
 
@@ -271,34 +287,49 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
 def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_flag: bool):
     @wp.kernel(module="unique")
     def sphere_wall_contacts(
-        bodies: BodyArrays,
+        # model
+        radius: wp.array(dtype=Real),
+        mass: wp.array(dtype=Real),
+        inertia: wp.array(dtype=Vec3),
+        material: wp.array(dtype=wp.int32),
         n_materials: int,
         pw: wp.array(dtype=ContactParams),
         walls: Walls,
-        state: StateArrays,
-        wrows: WallRows,
+        # state
+        active: wp.array(dtype=wp.int32),
+        pos: wp.array(dtype=Vec3),
+        vel_pred: wp.array(dtype=Vec3),
+        omega_pred: wp.array(dtype=Vec3),
+        # contacts
+        wall_hist: wp.array(dtype=Vec3),
+        wall_rhist: wp.array(dtype=Vec3),
+        wall_mask: wp.array(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
         dt: Real,
         wall_rec: ContactRecords,
         touch: Real,
+        # accumulators
+        force: wp.array(dtype=Vec3),
+        torque: wp.array(dtype=Vec3),
     ):
         i = wp.tid()
-        mask = wrows.mask[i]
-        near = wrows.near[i]
+        mask = wall_mask[i]
+        near = wall_near[i]
         if wp.static(not record_flag):
             if (mask | near) == 0:
                 return  # no wall within reach and no wall history: most particles of a bed
-        if state.active[i] == 0:
+        if active[i] == 0:
             return
         zero = Real(0.0)
-        xi = state.pos[i]
-        vi = state.vel_pred[i]
-        wi = state.omega_pred[i]
-        ri = bodies.radius[i]
-        mi = bodies.mass[i]
-        ii = min_moment(bodies.inertia, i)
+        xi = pos[i]
+        vi = vel_pred[i]
+        wi = omega_pred[i]
+        ri = radius[i]
+        mi = mass[i]
+        ii = min_moment(inertia, i)
         f_i = Vec3(zero, zero, zero)
         t_i = Vec3(zero, zero, zero)
-        mat_i = bodies.material[i]
+        mat_i = material[i]
         new_mask = int(0)
         todo = near | mask
         for w in range(walls.count):
@@ -317,8 +348,8 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
                 d_t = d + touch  # a cohesive law may reach beyond contact
             if d_t <= zero or wp.length_sq(n) == zero:
                 if (mask >> w) & 1 != 0:
-                    wrows.hist[slot] = Vec3(zero, zero, zero)
-                    wrows.rhist[slot] = Vec3(zero, zero, zero)
+                    wall_hist[slot] = Vec3(zero, zero, zero)
+                    wall_rhist[slot] = Vec3(zero, zero, zero)
                 if wp.static(record_flag):
                     wall_rec.flag[slot] = 0
                 continue
@@ -328,8 +359,8 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
             pwp = wall_params(pw, n_materials, mat_i, walls, w)
             if wp.static(linear_flag):
                 # linear wall contact set, no rolling resistance anywhere: no rolling part
-                f, h, fn_abs = linear_contact_law(pwp, d, n, v_rel, wrows.hist[slot], mi, dt)
-                wrows.hist[slot] = h
+                f, h, fn_abs = linear_contact_law(pwp, d, n, v_rel, wall_hist[slot], mi, dt)
+                wall_hist[slot] = h
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f)
             else:
@@ -339,24 +370,24 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
                 hr = Vec3(zero, zero, zero)
                 if wp.static(cohesive_flag):
                     if d > zero:  # within the touch distance, not yet overlapping: the attraction alone
-                        f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wrows.hist[slot],
-                                                              wrows.rhist[slot], mi, ri, ii, dt)
+                        f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot],
+                                                              wall_rhist[slot], mi, ri, ii, dt)
                     f = f - cohesion_attraction(pwp, sphere_contact_area(pwp, s, ri, d, ri), d) * n
                 else:
-                    f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wrows.hist[slot], wrows.rhist[slot],
+                    f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
                                                           mi, ri, ii, dt)
-                wrows.hist[slot] = h
-                wrows.rhist[slot] = hr
+                wall_hist[slot] = h
+                wall_rhist[slot] = hr
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f) - m_roll
             if wp.static(record_flag):
                 write_record(wall_rec, slot, q, n, d, cap_volume(ri, d), sphere_contact_area(pwp, s, ri, d, ri), f)
 
         if new_mask != mask:
-            wrows.mask[i] = new_mask
+            wall_mask[i] = new_mask
         if new_mask != 0:
-            wp.atomic_add(state.force, i, f_i)
-            wp.atomic_add(state.torque, i, t_i)
+            wp.atomic_add(force, i, f_i)
+            wp.atomic_add(torque, i, t_i)
 
     return sphere_wall_contacts
 

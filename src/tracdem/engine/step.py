@@ -19,47 +19,67 @@ import warp as wp
 
 from tracdem.collide.polyhedra import POLYHEDRON_CONTACTS
 from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS, near_walls
-from tracdem.core.bundles import BodyArrays, PairList, StateArrays, WallRows, fill
 from tracdem.engine.contacts import Contacts
-from tracdem.engine.model import Model
+from tracdem.engine.model import PARTICLE_ARRAYS, Model
 from tracdem.engine.state import State
 from tracdem.integrate.rigid import integrate_bodies
 
 Launch = tuple[object, Callable[[], tuple]]
 
 
-def bundles(model: Model, state: State, contacts: Contacts) -> tuple:
-    """The kernels' array bundles (``tracdem.core.bundles``) of the current arrays: bodies, state, pair list,
-    wall rows."""
-    nbr = contacts.nbr
-    return (fill(BodyArrays(), model), fill(StateArrays(), state),
-            fill(PairList(), nbr, {"start": "start", "count": "count", "j": "j", "hist": "hist", "rhist": "rhist"}),
-            fill(WallRows(), contacts, {"hist": "wall_hist", "rhist": "wall_rhist", "mask": "wall_mask",
-                                        "near": "wall_near"}))
+def bind(kernel, values: dict) -> list:
+    """The kernel's arguments in its declared order, each taken from ``values`` by its name: launches are made by
+    name, not by matching thirty positions by hand. (Kernels keep flat array arguments rather than ``wp.struct``
+    bundles: Warp specialises the strides of contiguous top-level array arguments to constants, not those of arrays
+    inside a struct, and struct bundles measured 10-17 % slower on settled sphere beds: benchmarks/README.md.)"""
+    names = [a.label for a in kernel.adj.args]
+    missing = [n for n in names if n not in values]
+    if missing:
+        raise TypeError(f"{kernel.key}: no value for the arguments {missing}")
+    return [values[n] for n in names]
+
+
+def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict:
+    """Every array a step's kernel may take, by the name the kernels give it: the model's per-particle arrays, the
+    state's (``vel_pred``/``omega_pred``: the predictions the contact laws read), and with ``contacts`` the pair
+    list, the wall rows and the records."""
+    out = {name: getattr(model, name) for name in PARTICLE_ARRAYS}
+    out.update({f.name: getattr(state, f.name) for f in state.FIELDS})
+    out.update(flags=state.flags, n_materials=model.n_materials, walls=model.walls, table=model.shape_table,
+               touch=model.params.touch, rolling=int(model.rolling))
+    if contacts is not None:
+        nbr, c = contacts.nbr, contacts
+        out.update(pair_start=nbr.start, pair_count=nbr.count, pair_j=nbr.j, pair_hist=nbr.hist,
+                   pair_rhist=nbr.rhist, wall_hist=c.wall_hist, wall_rhist=c.wall_rhist, wall_mask=c.wall_mask,
+                   wall_near=c.wall_near, pair_rec=c.pair_rec, wall_rec=c.wall_rec, pair_kind_out=c.pair_kind,
+                   wall_kind_out=c.wall_kind)
+    return out
 
 
 def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bool):
     """The contact kernel of the particle pairs (and, for polyhedra and mixed scenes, of the walls)."""
-    m, c = model, contacts
-    bodies, st, pairs, wrows = bundles(model, state, contacts)
+    m = model
     tables = m.params.tables
+    values = arrays(model, state, contacts)
+    values.update(dt=dt, record=1 if record else 0)
     if m.polyhedra:
-        return POLYHEDRON_CONTACTS[(m.small_shapes, m.cohesive, m.mixed)], [
-            bodies, m.shape_table, m.n_materials, tables["polyhedron-polyhedron"], tables["polyhedron-wall"],
-            tables["sphere-sphere"], tables["sphere-polyhedron"], tables["sphere-wall"], m.walls, st, pairs, wrows,
-            dt, int(m.rolling), 1 if record else 0, c.pair_rec, c.wall_rec, c.pair_kind, c.wall_kind], []
-    return SPHERE_CONTACTS[(bool(record), m.rolling, m.linear_pairs, m.cohesive)], [
-        bodies, m.n_materials, tables["sphere-sphere"], st, pairs, dt, c.pair_rec, m.params.touch], []
+        kernel = POLYHEDRON_CONTACTS[(m.small_shapes, m.cohesive, m.mixed)]
+        values.update(pp=tables["polyhedron-polyhedron"], pw=tables["polyhedron-wall"], pp_ss=tables["sphere-sphere"],
+                      pp_sp=tables["sphere-polyhedron"], pw_s=tables["sphere-wall"])
+    else:
+        kernel = SPHERE_CONTACTS[(bool(record), m.rolling, m.linear_pairs, m.cohesive)]
+        values.update(pp=tables["sphere-sphere"])
+    return kernel, bind(kernel, values), []
 
 
 def _walls(model: Model, state: State, contacts: Contacts, dt: float, record: bool):
     """The sphere-wall kernel, a launch of its own: inside the pair kernel the wall loop slowed the pair loop
     by 30-40 % (settled beds of 1,000-8,000 spheres; ``tracdem.collide.spheres``)."""
     m = model
-    bodies, st, _, wrows = bundles(model, state, contacts)
-    return SPHERE_WALL_CONTACTS[(bool(record), m.linear_walls, m.cohesive)], [
-        bodies, m.n_materials, m.params.tables["sphere-wall"], m.walls, st, wrows, dt, contacts.wall_rec,
-        m.params.touch], []
+    kernel = SPHERE_WALL_CONTACTS[(bool(record), m.linear_walls, m.cohesive)]
+    values = arrays(model, state, contacts)
+    values.update(dt=dt, pw=m.params.tables["sphere-wall"])
+    return kernel, bind(kernel, values), []
 
 
 def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, record: bool) -> list[Launch]:
@@ -74,10 +94,13 @@ def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, 
 def integrate_launch(model: Model, state: State, dt: float, skin: float, max_speed: float) -> Launch:
     """The integrator: leapfrog over every active particle; flags a rebuild when a particle has moved more than
     ``skin / 2`` since the list was built, and a blow-up beyond ``max_speed`` or the sanity box."""
-    m = model
-    return ("integrate", lambda: (integrate_bodies, [
-        fill(BodyArrays(), m), fill(StateArrays(), state), m.gravity, dt, 0.5 * skin, max_speed, m.sanity_lo,
-        m.sanity_hi], []))
+    def make():
+        values = arrays(model, state)
+        values.update(gravity=model.gravity, dt=dt, half_skin=0.5 * skin, max_speed=max_speed,
+                      box_lo=model.sanity_lo, box_hi=model.sanity_hi)
+        return integrate_bodies, bind(integrate_bodies, values), []
+
+    return ("integrate", make)
 
 
 def reorder(model: Model, state: State, contacts: Contacts) -> wp.array | None:

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import warp as wp
 
-from tracdem.core.bundles import BodyArrays, StateArrays
 from tracdem.core.types import Quat, Real, Vec3
 
 
@@ -32,26 +31,37 @@ wp.set_module_options({"enable_backward": False})  # forward kernels only: faste
 
 @wp.kernel
 def integrate_bodies(
-    bodies: BodyArrays,
-    state: StateArrays,
+    inv_mass: wp.array(dtype=Real),
+    inertia: wp.array(dtype=Vec3),
+    active: wp.array(dtype=wp.int32),
     gravity: Vec3,
     dt: Real,
     half_skin: Real,
     max_speed: Real,
     box_lo: Vec3,
     box_hi: Vec3,
+    x_ref: wp.array(dtype=Vec3),
+    pos: wp.array(dtype=Vec3),
+    vel: wp.array(dtype=Vec3),
+    quat: wp.array(dtype=Quat),
+    omega: wp.array(dtype=Vec3),
+    vel_pred: wp.array(dtype=Vec3),
+    omega_pred: wp.array(dtype=Vec3),
+    force: wp.array(dtype=Vec3),
+    torque: wp.array(dtype=Vec3),
+    flags: wp.array(dtype=wp.int32),
 ):
     i = wp.tid()
-    if state.active[i] == 0:
+    if active[i] == 0:
         return
     zero = Real(0.0)
-    acc = state.force[i] * bodies.inv_mass[i] + gravity
-    v = state.vel[i] + dt * acc
-    x = state.pos[i] + dt * v
-    q = state.quat[i]
-    inert = bodies.inertia[i]
-    w = state.omega[i]
-    t = state.torque[i]
+    acc = force[i] * inv_mass[i] + gravity
+    v = vel[i] + dt * acc
+    x = pos[i] + dt * v
+    q = quat[i]
+    inert = inertia[i]
+    w = omega[i]
+    t = torque[i]
     alpha = Vec3(zero, zero, zero)
     if inert[0] == inert[1] and inert[1] == inert[2]:
         # isotropic body (sphere): no gyroscopic term, no change of frame
@@ -64,16 +74,16 @@ def integrate_bodies(
     # q <- normalize(q + dt/2 (w, 0) q): the rotation by |w| dt to O((|w| dt)^3), no trigonometry
     hw = Real(0.5) * dt * w
     q = wp.normalize(q + Quat(hw[0], hw[1], hw[2], zero) * q)
-    state.vel[i] = v
-    state.pos[i] = x
-    state.omega[i] = w
-    state.quat[i] = q
-    state.vel_pred[i] = v + Real(0.5) * dt * acc
-    state.omega_pred[i] = w + Real(0.5) * dt * alpha
-    state.force[i] = Vec3(zero, zero, zero)
-    state.torque[i] = Vec3(zero, zero, zero)
-    if wp.length_sq(x - state.x_ref[i]) > half_skin * half_skin:
-        state.flags[0] = 1
+    vel[i] = v
+    pos[i] = x
+    omega[i] = w
+    quat[i] = q
+    vel_pred[i] = v + Real(0.5) * dt * acc
+    omega_pred[i] = w + Real(0.5) * dt * alpha
+    force[i] = Vec3(zero, zero, zero)
+    torque[i] = Vec3(zero, zero, zero)
+    if wp.length_sq(x - x_ref[i]) > half_skin * half_skin:
+        flags[0] = 1
     speed2 = wp.length_sq(v)
     # one finiteness test covers every component (a NaN or inf anywhere makes the sum non-finite)
     bad = int(0)
@@ -84,5 +94,5 @@ def integrate_bodies(
     elif wp.min(x - box_lo) < zero or wp.max(x - box_hi) > zero:
         bad = 3
     if bad != 0:
-        wp.atomic_max(state.flags, 1, i + 1)
-        state.flags[2] = bad
+        wp.atomic_max(flags, 1, i + 1)
+        flags[2] = bad
