@@ -22,6 +22,7 @@ import math
 import re
 import time
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
@@ -36,7 +37,8 @@ from tracdem.core.errors import ScenarioError, SimulationBlowUp
 
 app = typer.Typer(
     name="tracdem",
-    help="Discrete element simulations of spheres with contact areas and tractions (NVIDIA Warp).",
+    help="Discrete element simulations of spheres and convex polyhedra with contact areas and tractions (NVIDIA "
+         "Warp).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_show_locals=False,
@@ -46,6 +48,31 @@ app = typer.Typer(
 from tracdem.core.console import err_console as _err  # noqa: E402
 from tracdem.core.console import fail as _fail  # noqa: E402
 from tracdem.core.console import out_console as _out  # noqa: E402
+from tracdem.core.console import plain as _plain  # noqa: E402
+from tracdem.core.console import printable as _printable  # noqa: E402
+
+
+def _flags_without_metavar() -> None:
+    """Flags (``--overwrite``, ``--help``) without a ``<bool>`` after them in ``--help``: typer's rich help shows
+    the type of every option, flags too (its plain help leaves them out, as click does)."""
+    try:
+        from typer.core import TyperOption
+    except ImportError:  # pragma: no cover - typer always has it
+        return
+    shown = getattr(TyperOption, "display_type_rich", None)
+    if shown is None or getattr(shown, "_tracdem_flags", False):
+        return
+
+    def display_type_rich(self, ctx):  # noqa: ANN001 - typer's signature
+        if getattr(self, "is_flag", False) and self.metavar is None:
+            return None
+        return shown(self, ctx)
+
+    display_type_rich._tracdem_flags = True  # type: ignore[attr-defined]
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+
+
+_flags_without_metavar()
 
 
 def _fail_scenario(e: ScenarioError) -> typer.Exit:
@@ -72,11 +99,15 @@ def _check_device(device: str | None, field: str = "--device") -> str | None:
 
 
 def _quiet_warp() -> None:
-    """Keep Warp's start-up and module-load messages out of the command's output."""
+    """Keep Warp's start-up and module-load messages out of the command's output, and initialise it without the
+    native library's "no CUDA driver" line on a CPU-only machine (``init_warp_quietly``)."""
     import warp as wp
+
+    from tracdem.core.console import init_warp_quietly
 
     # warp 1.19 logs by level (``wp.config.quiet`` no longer silences the start-up banner)
     wp.config.log_level = getattr(wp, "LOG_WARNING", 30)
+    init_warp_quietly()
 
 
 def _check_until(until: float | None) -> float | None:
@@ -119,6 +150,61 @@ class _ProgressBar:
             self.task = self.progress.add_task(self.description, total=p.end_time, completed=p.time, **fields)
         else:
             self.progress.update(self.task, total=p.end_time, completed=p.time, **fields)
+
+    def finish(self, sim: Any) -> None:
+        """The state at the end of the run: the last report came before the final frame was computed, so its
+        contact count was the previous frame's."""
+        if self.task is not None:
+            self.progress.update(self.task, completed=sim.time, particles=f"{sim.n_active:,}",
+                                 contacts=f"{sim.n_contacts:,}")
+
+
+def _out_of_space(e: BaseException | None) -> bool:
+    from tracdem.io.checkpoint import out_of_space
+
+    return out_of_space(e)
+
+
+def _what_was_kept(out_dir: Path) -> tuple[str, bool]:
+    """What a run that stopped for want of space left in ``out_dir``, read back from its files, and whether it
+    can be resumed (a checkpoint is there)."""
+    from tracdem.io.results import open_results
+
+    kept = []
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with open_results(out_dir) as res:
+                n, times = len(res), res.times
+        kept.append(f"results.h5 with {n} complete frame{'s' if n != 1 else ''}"
+                    + (f" (the last at t = {times[-1]:.6g} s)" if n else ""))
+    except Exception:  # noqa: BLE001 - a report of what is there; the folder may be in any state
+        kept.append("results.h5, which could not be read back (check it with tracdem info)")
+    resumable = False
+    try:
+        import h5py
+
+        with h5py.File(out_dir / "checkpoint.h5", "r") as f:
+            step, dt = int(f.attrs["step"]), float(f.attrs["dt"])
+        kept.append(f"checkpoint.h5, the last complete checkpoint (t = {step * dt:.6g} s, step {step})")
+        resumable = True
+    except FileNotFoundError:
+        kept.append("no checkpoint")
+    except Exception:  # noqa: BLE001
+        kept.append("checkpoint.h5, which could not be read back")
+    return "; ".join(kept), resumable
+
+
+def _fail_space(e: BaseException, out_dir: Path, stopped: float | None) -> typer.Exit:
+    """``error: DIR: no space left ...``: where the run stopped, what it kept and how to go on."""
+    message = getattr(e, "message", None)
+    if not (isinstance(message, str) and getattr(e, "field", None)):  # a raw OSError: say it from the files
+        kept, resumable = _what_was_kept(out_dir)
+        at = "" if stopped is None else f" at t = {stopped:.6g} s"
+        message = (f"no space left on the device (or in the quota) to write the run's outputs; the run "
+                   f"stopped{at}. Kept: {kept}. Free some space, then "
+                   + (f"continue with: tracdem resume {out_dir}" if resumable else "run it again"))
+    return _fail(str(out_dir), message)
 
 
 def _fail_folder(e: Exception, out_dir: Path) -> typer.Exit:
@@ -168,6 +254,7 @@ def _simulate(sim: Any, until: float, out_dir: Path, scenario: Any, *, vtk: bool
             sim.run(until, out_dir=out_dir, output_interval=run.output_interval,
                     checkpoint_interval=run.checkpoint_every, vtk=vtk, scenario_text=scenario.text,
                     progress=bar, resume=resume)
+            bar.finish(sim)
     except SimulationBlowUp as e:
         _err().print(Text(f"error: {e}", style="bold red"), soft_wrap=True)
         raise typer.Exit(1) from None
@@ -176,6 +263,8 @@ def _simulate(sim: Any, until: float, out_dir: Path, scenario: Any, *, vtk: bool
 
         if isinstance(e, ResultsFolderError):
             raise _fail_folder(e, out_dir) from None
+        if _out_of_space(e):
+            raise _fail_space(e, out_dir, getattr(sim, "time", None)) from None
         if isinstance(e, DamagedResultsError):
             raise _fail(str(e.path), f"damaged file: {e.reason}; nothing more was written") from None
         raise
@@ -239,14 +328,20 @@ def run(
     except ResultsFolderError as e:
         raise _fail_folder(e, out_dir) from None
     with lock:
-        (out_dir / "scenario.toml").write_text(sc.text, encoding="utf-8")
+        try:
+            (out_dir / "scenario.toml").write_text(sc.text, encoding="utf-8")
+        except OSError as e:
+            if _out_of_space(e):
+                raise _fail(str(out_dir), "no space left on the device (or in the quota) to write scenario.toml; "
+                                          "nothing was run") from None
+            raise _fail(str(out_dir / "scenario.toml"), f"cannot write it: {e.strerror or e}") from None
         end = sc.run.end_time if until is None else until
         limit = getattr(sim, "dt_limit", None)
-        _out().print(f"{sc.title or scenario.name}: {sc.scene.capacity:,} particles (max), "
-                     f"{len(sc.scene.walls)} walls, "
-                     f"dt = {sim.dt:.4g} s{' (auto)' if sc.run.dt == 'auto' else ''}"
-                     f"{'' if limit is None else f', stability limit {limit:.4g} s'}, device {device}, "
-                     f"until t = {end:g} s -> {out_dir}")
+        _out().print(_plain(f"{sc.title or scenario.name}: {sc.scene.capacity:,} particles (max), "
+                            f"{len(sc.scene.walls)} walls, "
+                            f"dt = {sim.dt:.4g} s{' (auto)' if sc.run.dt == 'auto' else ''}"
+                            f"{'' if limit is None else f', stability limit {limit:.4g} s'}, device {device}, "
+                            f"until t = {end:g} s -> {out_dir}"))
         _simulate(sim, end, out_dir, sc, vtk=sc.run.vtk and not no_vtk, resume=False)
 
 
@@ -353,7 +448,7 @@ def _info_table(res: Any, out_dir: Path, quick: bool) -> Table:
     with res:
         attrs = res.attrs
         n = len(res)
-        table = Table(title=str(out_dir), show_header=True, header_style="bold")
+        table = _PlainTable(title=_printable(out_dir), show_header=True, header_style="bold")
         table.add_column("quantity")
         table.add_column("value")
         title = ""
@@ -430,6 +525,14 @@ def _info_table(res: Any, out_dir: Path, quick: bool) -> Table:
     return table
 
 
+class _PlainTable(Table):
+    """A table whose cells are printed as they are: no markup read, control characters dropped (material and
+    wall names and the title come from the scenario file)."""
+
+    def add_row(self, *cells: Any, **kwargs: Any) -> None:  # type: ignore[override]
+        super().add_row(*(_plain(c) if isinstance(c, str) else c for c in cells), **kwargs)
+
+
 def _threshold(value: str | None):
     if value is None:
         return None
@@ -439,25 +542,73 @@ def _threshold(value: str | None):
         return value
 
 
+def _check_threshold(value: str | None):
+    """``--threshold`` as ``write_networks`` takes it; a value it cannot read exits 2 naming the option."""
+    from tracdem.analysis.quantities import threshold_value
+
+    th = _threshold(value)
+    try:
+        cut = threshold_value(np.array([1.0, 2.0]), th)
+    except ValueError:
+        cut = math.nan
+    if cut is not None and not math.isfinite(cut):
+        raise _fail("--threshold", f"must be mean, median, pNN (the NN-th percentile, 0 to 100), Fmean (F times "
+                                   f"the mean, e.g. 2mean) or a number in the quantity's unit, got {value!r}")
+    return th
+
+
+def _check_plane(value: str) -> str:
+    from tracdem.plot.networks import plane_basis
+
+    try:
+        plane_basis(value)
+    except ValueError:
+        raise _fail("--plane", f"must be two different axes of x, y, z, such as xy, xz or zy, got {value!r}") \
+            from None
+    return value
+
+
+def _check_frame_time(results: Path, time_s: float | None) -> None:
+    """``--frame T`` must fall within the run (the frame nearest T is drawn; no silent clamping to the last)."""
+    if time_s is None:
+        return
+    from tracdem.io.results import open_results
+
+    try:
+        with open_results(results) as res:
+            res.index_at(time_s)
+    except OSError as e:
+        raise _fail_damaged(e, results) from None
+    except (ValueError, IndexError) as e:
+        raise _fail("--frame", f"{e}; --frame takes a time in s (the frame nearest it is drawn)") from None
+
+
 @app.command()
 def networks(
     results: Annotated[Path, typer.Argument(metavar="RESULTS", help="results folder", show_default=False)],
-    frame: Annotated[Optional[float], typer.Option("--frame", help="time (s) of the frame; default the last")] = None,
+    frame: Annotated[Optional[float], typer.Option("--frame", help="time (s) of the frame (the nearest one is "
+                                                                   "drawn); default the last")] = None,
     all_frames: Annotated[bool, typer.Option("--all", help="every frame")] = False,
     quantity: Annotated[str, typer.Option(help="force, area, traction or all")] = "all",
-    plane: Annotated[str, typer.Option(help="projection plane: xy, xz, yz")] = "xy",
+    plane: Annotated[str, typer.Option(help="projection plane: xy, xz, yz (or zy, ...)")] = "xy",
     threshold: Annotated[Optional[str], typer.Option(help="mean, median, p90, 2mean or a number")] = None,
+    svg: Annotated[bool, typer.Option("--svg", help="also write every figure as SVG")] = False,
     out: Annotated[Optional[Path], typer.Option("--out", help="output folder (default RESULTS/networks)")] = None,
 ) -> None:
-    """Force, contact area and traction chain networks as figures, CSV edge lists and GraphML."""
+    """Force, contact area and traction chain networks as figures (PNG, SVG with --svg), CSV edge lists and
+    GraphML."""
     from tracdem.analysis.commands import write_networks
 
     if quantity not in ("force", "area", "traction", "all"):
         raise _fail("--quantity", f"must be force, area, traction or all, got {quantity!r}")
+    plane = _check_plane(plane)
+    th = _check_threshold(threshold)
     _probe(results)
+    if not all_frames:
+        _check_frame_time(results, frame)
     try:
         paths = write_networks(results, frame="all" if all_frames else frame, quantity=quantity, plane=plane,
-                               threshold=_threshold(threshold), out_dir=out)
+                               threshold=th, out_dir=out, formats=("png", "svg") if svg else ("png",))
     except OSError as e:
         raise _fail_damaged(e, results) from None
     for p in paths:
@@ -537,8 +688,16 @@ def _root(
     """Discrete element simulations of spheres and convex polyhedra with contact areas and tractions (NVIDIA Warp)."""
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """A warning as one line on stderr, ``warning: Category: message`` in yellow (not Python's ``file:line:
+    Category: message`` and the source line: the file and line are tracdem's, of no use to the user)."""
+    name = getattr(category, "__name__", "Warning")
+    _err().print(Text(f"warning: {name}: {_printable(message)}", style="yellow"), soft_wrap=True)
+
+
 def main() -> None:
     """Entry point of the ``tracdem`` script."""
+    warnings.showwarning = _show_warning
     app()
 
 

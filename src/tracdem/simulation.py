@@ -489,6 +489,22 @@ class Simulation:
 
         arrays, attrs = self.checkpoint_arrays()
         write_checkpoint(Path(path), arrays, attrs)
+        self._last_checkpoint_step = self.step_count  # what a run stopped for want of space says it kept
+
+    def _space_message(self, out_dir: Path) -> str:
+        """What a run that stopped for want of space kept in ``out_dir`` (the frames flushed before and the last
+        complete checkpoint stay readable: the writers flush every frame and replace checkpoints atomically)."""
+        last = self._last_frame_time
+        frames = "no complete frame" if last is None else f"every frame up to t = {last:.6g} s"
+        step = getattr(self, "_last_checkpoint_step", None)
+        if step is None:
+            checkpoint, then = "no checkpoint", "run it again"
+        else:
+            checkpoint = f"{CHECKPOINT_NAME} at t = {step * self.dt:.6g} s (step {step}), the last complete one"
+            then = f"continue with: tracdem resume {out_dir}"
+        return (f"no space left on the device (or in the quota) to write the run's outputs; the run stopped at "
+                f"t = {self.time:.6g} s. Kept: results.h5 with {frames}; {checkpoint}. Free some space, then "
+                f"{then}")
 
     def load_checkpoint(self, path: Path, *, check: bool = True) -> None:
         """Load a checkpoint of this simulation's scenario; one of another scenario raises ``ScenarioError``
@@ -506,6 +522,7 @@ class Simulation:
         self.commands.clear()
         self._flags_view = self.state.flags.numpy() if self.device.is_cpu else None
         self.step_count = int(attrs["step"])
+        self._last_checkpoint_step = self.step_count
         self.dt = float(attrs["dt"])
         self._needs_rebuild = bool(attrs["needs_rebuild"])
         self.inserted = list(json.loads(attrs["inserted"]))
@@ -613,14 +630,27 @@ class Simulation:
                                                  particle_shape=self.model.host["shape"] if poly else None)
                     if not resume:
                         vtk_writer.write_walls(self.wall_polygons())
-        except BaseException:
-            if writer is not None:
-                writer.close()
-            if folder_lock is not None:
-                folder_lock.release()
+        except BaseException as e:
+            from tracdem.io.checkpoint import OutputSpaceError, out_of_space
+
+            try:
+                if writer is not None:
+                    writer.close()
+            except OSError:
+                if not out_of_space(e):
+                    raise
+            finally:
+                if folder_lock is not None:
+                    folder_lock.release()
+            if out_dir is not None and out_of_space(e) and not isinstance(e, OutputSpaceError):
+                raise OutputSpaceError(out_dir, "no space left on the device (or in the quota) to start the run's "
+                                                "outputs; nothing was run") from e
             raise
+        from tracdem.io.checkpoint import OutputSpaceError, out_of_space
+
         t_wall0, steps0, last_report = _time.perf_counter(), self.step_count, 0.0
         first = True
+        no_space: BaseException | None = None
         try:
             while True:
                 s = self.step_count
@@ -640,18 +670,34 @@ class Simulation:
                             vtk_writer.write_frame(fr)
                         self._last_frame_time = fr.time
                 if s >= steps_total:
+                    if progress is not None:  # the last report comes after the last frame: its contacts counted
+                        rate = (self.step_count - steps0) / max(_time.perf_counter() - t_wall0, 1e-9)
+                        progress(Progress(self.time, steps_total * self.dt, self.step_count, rate, self.n_active,
+                                          self.n_contacts))
                     break
                 if record:
                     self._integrate()
                 if progress is not None:
                     now = _time.perf_counter()
-                    if now - last_report > 0.25 or self.step_count >= steps_total:
+                    if now - last_report > 0.25:
                         last_report = now
                         rate = (self.step_count - steps0) / max(now - t_wall0, 1e-9)
                         progress(Progress(self.time, steps_total * self.dt, self.step_count, rate, self.n_active,
                                           self.n_contacts))
+        except OSError as e:
+            if out_dir is None or not out_of_space(e):
+                raise
+            no_space = e  # raised below, once the files are closed, saying what they kept
         finally:
-            if writer is not None:
-                writer.close()
-            if folder_lock is not None:
-                folder_lock.release()
+            try:
+                if writer is not None:
+                    writer.close()
+            except OSError as e:  # closing flushes: on a full disk that fails too (the flushed frames stay)
+                if not out_of_space(e):
+                    raise
+                no_space = no_space or e
+            finally:
+                if folder_lock is not None:
+                    folder_lock.release()
+        if no_space is not None:
+            raise OutputSpaceError(out_dir, self._space_message(out_dir)) from no_space

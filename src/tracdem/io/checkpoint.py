@@ -31,6 +31,7 @@ their scale. Shapes are numbered by first use (particles, then inlets), as the s
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -41,6 +42,8 @@ from typing import Any
 
 import h5py
 import numpy as np
+
+from tracdem.core.errors import TracdemError
 
 FORMAT_NAME = "tracdem.checkpoint"
 FORMAT_VERSION = 1
@@ -72,6 +75,39 @@ def _py(value: Any) -> Any:
     return value
 
 
+#: errno values of a full disk or an exhausted quota
+NO_SPACE = frozenset({errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)})
+
+
+def out_of_space(e: BaseException | None) -> bool:
+    """Whether ``e`` (or what caused it) is a write that failed for want of space; h5py reports HDF5's failed
+    writes as an ``OSError`` with the C errno only in its text ("... errno = 28, error message = ...")."""
+    for _ in range(10):
+        if e is None:
+            return False
+        if isinstance(e, OSError):
+            text = str(e)
+            if e.errno in NO_SPACE or "No space left on device" in text or "Disk quota exceeded" in text \
+                    or "errno = 28" in text:
+                return True
+        e = e.__cause__ or e.__context__
+    return False
+
+
+class OutputSpaceError(TracdemError, OSError):
+    """A run's outputs could not be written for want of space (ENOSPC, EDQUOT). Like ``ScenarioError``:
+    ``field`` names the results folder and ``message`` says what stopped and what was kept; ``str(e)`` is
+    ``"field: message"`` (the CLI prints ``error: field: message`` and exits 2)."""
+
+    def __init__(self, folder: str | os.PathLike, message: str):
+        self.field = str(folder)
+        self.message = message
+        OSError.__init__(self, errno.ENOSPC, message)
+
+    def __str__(self) -> str:
+        return f"{self.field}: {self.message}"
+
+
 def write_checkpoint(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], attrs: Mapping[str, Any]) -> Path:
     """Write ``arrays`` and ``attrs`` to ``path`` atomically (temp file, fsync, ``os.replace``)."""
     path = Path(path)
@@ -97,8 +133,13 @@ def write_checkpoint(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], 
         finally:
             os.close(fd)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         tmp.unlink(missing_ok=True)
+        if out_of_space(e) and not isinstance(e, OutputSpaceError):
+            kept = (f"the previous {path.name} is kept, complete" if path.exists()
+                    else f"no {path.name} was written")
+            raise OutputSpaceError(path.parent, f"no space left on the device (or in the quota) to write "
+                                                f"{path.name}: {kept} (the partial {tmp.name} was removed)") from e
         raise
     try:
         dfd = os.open(path.parent, os.O_RDONLY)

@@ -1035,6 +1035,22 @@ def _open_for_reading(path: Path) -> tuple[h5py.File, bool, dict[str, Any] | Non
     raise AssertionError("unreachable")
 
 
+class ResultsFormatWarning(UserWarning):
+    """A results file was written by a newer tracdem (a higher ``format_version`` than this one reads): it is
+    read as far as its layout is this version's, which may miss or misread what the newer version added."""
+
+
+def _warn_if_newer(path: Path, version: Any) -> None:
+    try:
+        v = int(_py(version))
+    except (TypeError, ValueError):
+        return  # no version (a file older than the attribute) or not a number: read as this version
+    if v > FORMAT_VERSION:
+        warnings.warn(f"{path}: format_version {v} is newer than the version {FORMAT_VERSION} this tracdem reads; "
+                      f"it is read as version {FORMAT_VERSION}, which may miss or misread what is new (update "
+                      f"tracdem to read it fully)", ResultsFormatWarning, stacklevel=3)
+
+
 class Results:
     """Read access to a results file (also while it is being written). See ``open_results``.
 
@@ -1056,6 +1072,7 @@ class Results:
                 if "frames" not in f or "particles" not in f or "contacts" not in f:
                     raise DamagedResultsError(self.path, "not a tracdem results file (no /frames, /particles, "
                                                          "/contacts)")
+                _warn_if_newer(self.path, f.attrs.get("format_version"))
                 self.refresh()
                 self.verify(full=False)
         except BaseException:
@@ -1217,12 +1234,36 @@ class Results:
         return out
 
     def _index(self, k: int) -> int:
+        if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)):
+            hint = (f"; for the frame nearest a time in s use Results.at({float(k)!r})"
+                    if isinstance(k, (float, np.floating)) else "")
+            raise TypeError(f"a frame index must be an integer (0 .. {self._n - 1}, negative from the end), "
+                            f"got {type(k).__name__} {k!r}{hint}")
         k = int(k)
-        if k < 0:
-            k += self._n
-        if not 0 <= k < self._n:
-            raise IndexError(f"frame {k} out of range ({self._n} frames)")
-        return k
+        if not -self._n <= k < self._n:
+            raise IndexError(f"frame {k} out of range ({self._n} frames: 0 .. {self._n - 1}, or -{self._n} .. -1)")
+        return k + self._n if k < 0 else k
+
+    def index_at(self, time: float) -> int:
+        """Index of the frame nearest ``time`` (s; the earlier one on a tie). A time outside the run
+        (before its first frame or after its last, beyond rounding) raises ``ValueError`` naming the range."""
+        if isinstance(time, (bool, np.bool_)) or not isinstance(time, (int, float, np.integer, np.floating)):
+            raise TypeError(f"a time must be a number (s), got {type(time).__name__} {time!r}")
+        t = float(time)
+        times = self._times
+        if not times.size:
+            raise IndexError("the results have no frames")
+        lo, hi = float(times[0]), float(times[-1])
+        tol = 1e-9 * max(abs(lo), abs(hi), hi - lo)
+        if not (lo - tol <= t <= hi + tol):
+            frames = f"{len(times)} frame{'s' if len(times) != 1 else ''}"
+            raise ValueError(f"no frame at t = {t:g} s: the run has {frames} from t = {lo:g} s to t = {hi:g} s")
+        return int(np.argmin(np.abs(times - t)))
+
+    def at(self, time: float) -> Frame:
+        """The frame nearest ``time`` (s); a time outside the run raises ``ValueError`` (see ``index_at``).
+        ``frame(k)`` takes the frame's index instead."""
+        return self.frame(self.index_at(time))
 
     # ------------------------------------------------------------------ frames
     def particles(self, k: int) -> ParticleFrame:
@@ -1245,7 +1286,8 @@ class Results:
         return ContactTable(**data)
 
     def frame(self, k: int) -> Frame:
-        """Frame ``k`` (negative ``k`` counts from the end)."""
+        """Frame ``k``, an index (negative ``k`` counts from the end); a float raises ``TypeError``: the frame
+        nearest a time is ``at(time)``."""
         k = self._index(k)
         f = self._file
         with self._guard():
@@ -1380,7 +1422,7 @@ def probe_results(path: str | os.PathLike, *, full: bool = False, timeout: float
 __all__ = [
     "CONTACT_SPECS", "DamagedResultsError", "FRAME_SPECS", "FolderLock", "LOCK_FILENAME", "OUTPUT_NAMES",
     "PARTICLE_SPECS", "Results", "ResultsFolderBusy", "ResultsFolderError", "ResultsFolderNotEmpty",
-    "ResultsWriter", "acquire_folder_lock", "check_file_size", "check_results_folder", "clear_outputs",
-    "earlier_outputs", "open_results", "prepare_results_folder", "probe_results", "results_file",
+    "ResultsFormatWarning", "ResultsWriter", "acquire_folder_lock", "check_file_size", "check_results_folder",
+    "clear_outputs", "earlier_outputs", "open_results", "prepare_results_folder", "probe_results", "results_file",
     "writer_holder", "writer_is_live",
 ]

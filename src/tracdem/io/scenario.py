@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import os
 import re
 import tomllib
 import types
@@ -65,6 +66,9 @@ from tracdem.laws.registry import COHESION_LAWS, NORMAL
 from tracdem.scene.model import ContactModel, Inlet, Scene
 
 __all__ = [
+    "BYTES_PER_PARTICLE",
+    "MAX_LISTED",
+    "MAX_NESTING",
     "RunConfig",
     "Scenario",
     "ScenarioFile",
@@ -121,6 +125,17 @@ def _positive_radius(v: Any, where: tuple) -> float:
     return float(v)
 
 
+#: seeds are 64-bit (signed, as HDF5 stores them and numpy's generators take them)
+SEED_LIMIT = 2**63
+
+
+def _seed(v: int) -> int:
+    if v >= SEED_LIMIT:
+        raise _FieldProblem(None, f"must be a whole number 0 <= seed < 2**63 = {SEED_LIMIT} (a 64-bit seed), "
+                                  f"got {v}")
+    return v
+
+
 class SimulationSection(_Section):
     """``[simulation]``: how long, how finely and where to run, and what to write."""
 
@@ -153,6 +168,18 @@ class SimulationSection(_Section):
         if not math.isfinite(v) or v <= 0.0:
             raise _FieldProblem(None, f"must be > 0 s or \"auto\", got {_show(v)}")
         return float(v)
+
+    @field_validator("seed", mode="after")
+    @classmethod
+    def _seed_range(cls, v: int) -> int:
+        return _seed(v)
+
+    @field_validator("sort_every", mode="after")
+    @classmethod
+    def _sort_every_range(cls, v: int | None) -> int | None:
+        if v is not None and v >= SEED_LIMIT:
+            raise _FieldProblem(None, f"must be < 2**63 steps (0 = never), got {v}")
+        return v
 
     @field_validator("device", mode="after")
     @classmethod
@@ -284,6 +311,11 @@ class LatticeSection(_Section):
     spacing: float = _f(unit="m", doc="centre-to-centre distance, >= the diameter", gt=0)
     jitter: float = _f(0.0, unit="-", doc="random displacement per axis as a fraction of half the gap", ge=0, le=1)
     seed: int = _f(0, unit="-", doc="jitter seed, combined with simulation.seed and the group index", ge=0)
+
+    @field_validator("seed", mode="after")
+    @classmethod
+    def _seed_range(cls, v: int) -> int:
+        return _seed(v)
 
     @model_validator(mode="after")
     def _box(self) -> "LatticeSection":
@@ -487,8 +519,8 @@ class ParticlesSection(_Section):
                 raise _FieldProblem(("lattice", "spacing"),
                                     f"must be >= the diameter 2 r = {2.0 * self.radius:g} m, "
                                     f"got {self.lattice.spacing:g}")
-            if lattice_counts(self.lattice.lo, self.lattice.hi, self.radius, self.lattice.spacing,
-                              self.lattice.jitter).prod() == 0:
+            if _lattice_size(self.lattice.lo, self.lattice.hi, self.radius, self.lattice.spacing,
+                             self.lattice.jitter) == 0:
                 raise _FieldProblem(("lattice", "hi"), "the box holds no sphere of this radius (lo..hi is "
                                                        "narrower than a diameter in some axis)")
             return self
@@ -540,7 +572,7 @@ class ParticlesSection(_Section):
                 raise _FieldProblem(("lattice", "spacing"),
                                     f"must be >= the bounding diameter of shape {self.shape!r}, "
                                     f"2 r_b = {2.0 * r_b:g} m, got {lat.spacing:g}")
-            if lattice_counts(lat.lo, lat.hi, r_b, lat.spacing, lat.jitter).prod() == 0:
+            if _lattice_size(lat.lo, lat.hi, r_b, lat.spacing, lat.jitter) == 0:
                 raise _FieldProblem(("lattice", "hi"), f"the box holds no particle of shape {self.shape!r} "
                                                        f"(lo..hi is narrower than its bounding diameter "
                                                        f"{2.0 * r_b:g} m in some axis)")
@@ -639,6 +671,11 @@ class InletSection(_Section):
     start: float = _f(0.0, unit="s", doc="time of the first insertion", ge=0)
     seed: int = _f(0, unit="-", doc="generator seed, combined with simulation.seed and the inlet index", ge=0)
 
+    @field_validator("seed", mode="after")
+    @classmethod
+    def _seed_range(cls, v: int) -> int:
+        return _seed(v)
+
     @field_validator("radius", mode="before")
     @classmethod
     def _radius(cls, v: Any) -> Any:
@@ -713,11 +750,22 @@ class ScenarioFile(_Section):
         return self
 
 
+def _lattice_axes(lo, hi, radius: float, spacing: float, jitter: float = 0.0) -> np.ndarray:
+    """Spheres per axis of the lattice filling ``[lo, hi]``, as floats (any size, no integer overflow)."""
+    with np.errstate(over="ignore", invalid="ignore"):  # a box of 1e308 m: inf spheres, refused as such
+        room = np.asarray(hi, float) - np.asarray(lo, float) - 2.0 * radius - jitter * (spacing - 2.0 * radius)
+        return np.where(room >= -1e-12 * spacing, np.floor(room / spacing + 1e-9) + 1.0, 0.0)
+
+
+def _lattice_size(lo, hi, radius: float, spacing: float, jitter: float = 0.0) -> float:
+    """Spheres in the lattice filling ``[lo, hi]``, as a float (a box of 1e7 spacings a side holds 1e21)."""
+    return float(np.prod(_lattice_axes(lo, hi, radius, spacing, jitter)))
+
+
 def lattice_counts(lo, hi, radius: float, spacing: float, jitter: float = 0.0) -> np.ndarray:
-    """Spheres per axis of the lattice filling ``[lo, hi]`` (see the module docstring)."""
-    room = np.asarray(hi, float) - np.asarray(lo, float) - 2.0 * radius - jitter * (spacing - 2.0 * radius)
-    n = np.floor(room / spacing + 1e-9).astype(np.int64) + 1
-    return np.where(room >= -1e-12 * spacing, n, 0)
+    """Spheres per axis of the lattice filling ``[lo, hi]`` (see the module docstring); int64, each at most 2**62
+    (the loader refuses any lattice that large, naming the memory it would need, before asking)."""
+    return np.minimum(_lattice_axes(lo, hi, radius, spacing, jitter), 2.0**62).astype(np.int64)
 
 
 def lattice_positions(lo, hi, *, radius: float, spacing: float, jitter: float = 0.0,
@@ -790,6 +838,175 @@ class Scenario:
     shapes: dict[str, Any] = dataclasses.field(default_factory=dict)  # [[shapes]] by name: ConvexPolyhedron
 
 
+# ---- checked on the text, before tomllib parses it ------------------------------------------------------------
+#: arrays and inline tables may nest at most this deep, and a dotted key or a table name have at most this many
+#: parts: tomllib recurses once per level (a RecursionError far down) and takes time quadratic in a key's parts
+MAX_NESTING = 64
+#: entries one array of a scenario file may list (positions, radii, velocities, ...): tomllib takes ~45 us per
+#: [x, y, z] (over a minute for a million), so a longer array is refused on the text, before parsing
+MAX_LISTED = 1_000_000
+#: keys of a particle group that list one entry per particle
+_PER_PARTICLE = ("positions", "radius", "velocities", "angular_velocities", "orientations")
+
+_BASIC_BODY = re.compile(r'(?:[^"\\\n]|\\.)*')
+_KEY_BEFORE = re.compile(rb"([A-Za-z0-9_-]+)[ \t]*=[ \t]*$")
+_HEADER = re.compile(rb"^[ \t]*(\[\[?)[ \t]*([A-Za-z0-9_\-. \t]*?)[ \t]*\]", re.M)
+
+
+def _code_only(text: str) -> str:
+    """``text`` without its strings and comments (their newlines kept, so that lines keep their numbers)."""
+    out: list[str] = []
+    pos, n = 0, len(text)
+    nxt = {c: -1 for c in "\"'#"}  # the next of each character at or after pos (-1: not searched yet)
+    while True:
+        for c, at in nxt.items():
+            if 0 <= at < pos or at == -1:
+                at = text.find(c, pos)
+                nxt[c] = n if at < 0 else at
+        i = min(nxt.values())
+        if i >= n:
+            out.append(text[pos:])
+            return "".join(out)
+        out.append(text[pos:i])
+        tok = text[i:i + 3] if text[i:i + 3] in ('"""', "'''") else text[i]
+        if tok == "#":
+            j = text.find("\n", i)
+            j = n if j < 0 else j
+        elif tok == "'":
+            j, nl = text.find("'", i + 1), text.find("\n", i + 1)
+            j = (nl if nl >= 0 else n) if j < 0 or 0 <= nl < j else j + 1
+        elif tok == '"':
+            j = _BASIC_BODY.match(text, i + 1).end()
+            j = j + 1 if j < n and text[j] == '"' else j
+        else:  # a multi-line string: its closing quotes may follow up to two quotes of its content
+            k = i + 3
+            while True:
+                j = text.find(tok, k)
+                if j < 0:
+                    j = n
+                    break
+                back = j
+                while tok == '"""' and back > k and text[back - 1] == "\\":
+                    back -= 1
+                if (j - back) % 2 == 0:  # not escaped
+                    j += 3
+                    for _ in range(2):
+                        if j < n and text[j] == tok[0]:
+                            j += 1
+                    break
+                k = j + 1
+        out.append("\n" * text.count("\n", i, j))
+        pos = j
+
+
+def _dotted_run(b: np.ndarray) -> int | None:
+    """Byte position in code ``b`` (uint8) of the first dotted key or table name of more than ``MAX_NESTING``
+    parts (that many dots in a row with only key characters and blanks between them), or None."""
+    dots = np.flatnonzero(b == 0x2E)
+    if dots.size < MAX_NESTING:
+        return None
+    bad = np.logical_or.reduceat(~_KEY_CHARS[b], dots)[:-1]  # something else between two dots
+    edges = np.diff(np.concatenate(([1], bad.view(np.int8), [1])))
+    starts, ends = np.flatnonzero(edges == -1), np.flatnonzero(edges == 1)
+    hit = np.flatnonzero(ends - starts >= MAX_NESTING - 1)
+    return int(dots[starts[hit[0]]]) if hit.size else None
+
+
+_KEY_CHARS = np.zeros(256, bool)
+_KEY_CHARS[np.frombuffer(b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_- \t.", np.uint8)] = True
+
+
+_STEP = np.full(256, 2, np.int8)  # 2: neither a bracket nor a comma
+_STEP[[0x5B, 0x7B]], _STEP[[0x5D, 0x7D]], _STEP[0x2C] = 1, -1, 0
+
+
+@dataclass
+class _TextScan:
+    """What ``_scan_text`` found: ``deep``, (line, what) of the first nesting beyond ``MAX_NESTING`` or None;
+    ``long``, the arrays of more than ``max_listed`` entries as (line, field, entries)."""
+
+    deep: tuple[int, str] | None
+    long: list[tuple[int, str, int]]
+
+
+def _scan_text(text: str, max_listed: int | None = MAX_LISTED) -> _TextScan:
+    """The nesting depth and the array lengths of a TOML text from its brackets and commas alone, vectorised: a
+    second for a hundred megabytes, where tomllib takes minutes (or recurses until it fails)."""
+    raw = _code_only(text).encode("utf-8", "surrogatepass")
+    b = np.frombuffer(raw, np.uint8)
+
+    def line(pos: int) -> int:
+        return raw.count(b"\n", 0, int(pos)) + 1
+
+    deep = None
+    at = _dotted_run(b)
+    if at is not None:
+        deep = (line(at), f"a dotted key or table name of more than {MAX_NESTING} parts")
+    events = np.flatnonzero(_STEP[b] != 2)  # brackets and commas
+    step = _STEP[b[events]].astype(np.int32)  # +1 [ {, -1 ] }, 0 a comma
+    depth = np.cumsum(step, dtype=np.int32)  # after each bracket; a comma's is the depth it is at
+    if depth.size and depth.max() > MAX_NESTING:
+        pos = int(events[int(np.argmax(depth > MAX_NESTING))])
+        if deep is None or line(pos) < deep[0]:
+            deep = (line(pos), f"arrays or inline tables nested more than {MAX_NESTING} deep")
+    if max_listed is None or not depth.size or depth[-1] != 0 or depth.min() < 0:
+        return _TextScan(deep, [])  # unbalanced brackets: tomllib says where
+    opens, closes, commas = events[step == 1], events[step == -1], events[step == 0]
+    open_level, close_level, comma_level = depth[step == 1], depth[step == -1] + 1, depth[step == 0]
+    # at each level the opening and closing brackets alternate, so sorting by level pairs them up
+    o_order, c_order = np.argsort(open_level, kind="stable"), np.argsort(close_level, kind="stable")
+    span = closes[c_order] - opens[o_order]
+    long: list[tuple[int, str, int]] = []
+    for k in np.flatnonzero(span >= 2 * max_listed):  # an entry takes two bytes at the least ("1,")
+        o, c, d = int(opens[o_order[k]]), int(closes[c_order[k]]), int(open_level[o_order[k]])
+        if b[o] != 0x5B:  # an inline table of a million keys: pydantic refuses its keys, fast
+            continue
+        lo, hi = np.searchsorted(commas, [o, c])
+        entries = int(np.count_nonzero(comma_level[lo:hi] == d))
+        entries += 0 if raw[o + 1:c].rstrip().endswith(b",") else 1
+        if entries > max_listed:
+            long.append((line(o), _array_field(raw, o, d, opens, open_level, commas, comma_level, events, depth),
+                         entries))
+    return _TextScan(deep, sorted(long))
+
+
+def _array_field(raw: bytes, o: int, d: int, opens, open_level, commas, comma_level, events, depth) -> str:
+    """The field of the array opened at byte ``o`` (its level ``d``) as the file's dotted path, where the text
+    tells it: ``particles[2].positions`` in the third ``[[particles]]`` table, or in the third inline table of
+    ``particles = [{...}, ...]``."""
+    def key_before(pos: int) -> str | None:
+        m = _KEY_BEFORE.search(raw, max(0, pos - 200), pos)
+        return m.group(1).decode() if m else None
+
+    key = key_before(o)
+    if key is None:  # an array in an array: name it after the innermost keyed array around it
+        for level in range(d - 1, 0, -1):
+            parent = opens[(open_level == level) & (opens < o)]
+            if parent.size and key_before(int(parent[-1])):
+                return key_before(int(parent[-1])) or "scenario"
+        return "scenario"
+    # the table the key belongs to: the last header before it at depth 0 (arrays of tables are numbered)
+    headers = []
+    for h in _HEADER.finditer(raw, 0, o):
+        k = int(np.searchsorted(events, h.start(1)))
+        if k == 0 or depth[k - 1] == 0:
+            headers.append((h.group(1), re.sub(rb"[ \t]", b"", h.group(2)).decode()))
+    prefix = ""
+    if headers:
+        kind, name = headers[-1]
+        if kind == b"[[":
+            prefix = f"{name}[{sum(1 for h in headers if h == (kind, name)) - 1}]."
+        elif name:
+            prefix = f"{name}."
+    if d == 3:  # in an array of inline tables: particles = [{...}, {..., positions = [...]}]
+        outer = opens[(open_level == 1) & (opens < o)]
+        name = key_before(int(outer[-1])) if outer.size else None
+        if name:
+            index = int(np.count_nonzero((comma_level == 1) & (commas > outer[-1]) & (commas < o)))
+            return f"{prefix}{name}[{index}].{key}"
+    return f"{prefix}{key}"
+
+
 def load_scenario(path_or_text: str | Path) -> Scenario:
     """Load a scenario from a file path or from TOML text.
 
@@ -801,7 +1018,7 @@ def load_scenario(path_or_text: str | Path) -> Scenario:
             and (path_or_text.endswith(".toml") or Path(path_or_text).is_file())):
         path = Path(path_or_text)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")  # without a byte-order mark (Windows editors write one)
         except OSError as e:
             raise ScenarioFileError([("scenario", f"cannot read {str(path)!r}: {e.strerror or e}")],
                                     source=str(path)) from None
@@ -812,11 +1029,36 @@ def load_scenario(path_or_text: str | Path) -> Scenario:
     return parse_scenario(str(path_or_text))
 
 
-def load_toml(text: str, source: str, error: type) -> dict:
+def load_toml(text: str, source: str, error: type, *, max_listed: int | None = None) -> dict:
     """``tomllib.loads`` whose syntax errors become ``error([(source, message)], line=, column=)``, the message
-    saying where (shared by scenario and sweep files)."""
+    saying where (shared by scenario and sweep files).
+
+    Before parsing: a UTF-8 byte-order mark is dropped; nesting deeper than ``MAX_NESTING`` is refused naming the
+    line (``error([(source, ...)])``), and with ``max_listed`` so is an array of more entries (its field named
+    as in the file where the text tells it, else ``source``), both from a scan of the brackets and commas that
+    takes a second where tomllib would take minutes or recurse until it fails.
+    """
+    text = text.removeprefix("\ufeff")
+    scan = _scan_text(text, max_listed)
+    if scan.deep is not None:
+        line, what = scan.deep
+        raise error([(source, f"line {line}: {what} (a scenario nests three or four levels deep; more than "
+                              f"{MAX_NESTING} are refused before parsing)")], source=source, line=line)
+    if scan.long:
+        problems = []
+        for line, field, entries in scan.long:
+            key = field.rsplit(".", 1)[-1]
+            hint = (" (for more particles use lattice = { lo, hi, spacing }, or an [[inlets]] entry that inserts "
+                    "them during the run)") if key in _PER_PARTICLE else ""
+            problems.append((field if field != "scenario" else source,
+                             f"lists {entries:,} entries (line {line}); a scenario file may list at most "
+                             f"{max_listed:,} in one array{hint}"))
+        raise error(problems, source=source, line=scan.long[0][0])
     try:
         return tomllib.loads(text)
+    except RecursionError:
+        raise error([(source, f"nested too deeply to read (more than {MAX_NESTING} levels of arrays, inline "
+                              f"tables or dotted keys)")], source=source) from None
     except tomllib.TOMLDecodeError as e:
         msg = str(e)
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
@@ -828,13 +1070,20 @@ def load_toml(text: str, source: str, error: type) -> dict:
 
 def parse_scenario(text: str, *, source: str = "<string>", path: Path | None = None) -> Scenario:
     """Parse, validate and build a scenario from TOML text. Raises ``ScenarioError`` naming the field."""
-    raw = load_toml(text, source, ScenarioFileError)
+    text = text.removeprefix("\ufeff")
+    raw = load_toml(text, source, ScenarioFileError, max_listed=MAX_LISTED)
     try:
         data = ScenarioFile.model_validate(raw)
     except ValidationError as e:
         raise ScenarioFileError(_problems(e), source=source) from None
+    except RecursionError:
+        raise ScenarioFileError([(source, "nested too deeply to validate")], source=source) from None
     base = path.parent if path is not None else Path.cwd()
-    scene, run, shapes = _build(data, base)
+    try:
+        scene, run, shapes = _build(data, base)
+    except MemoryError:  # the budget below estimates the run's memory; this is the building's own
+        raise ScenarioFileError([(source, "this machine ran out of memory building the scenario (its particle "
+                                          "groups, walls and shapes)")], source=source) from None
     return Scenario(scene=scene, run=run, text=text, path=path, title=data.title, description=data.description,
                     data=data, shapes=shapes)
 
@@ -925,6 +1174,84 @@ def _shape_field(sh: "_ShapeBase") -> str:
     return {"vertices": "vertices", "file": "path"}.get(sh.type, "type")
 
 
+#: estimated memory of one particle in a run, bytes: about 3.2 KB measured (resident memory of a CPU run of simple
+#: cubic lattices of touching spheres, 216,000 and 512,000 of them, less that of 64,000: the state, the model's
+#: host and device copies, the neighbour list and contact records, a frame's copy), rounded up for denser
+#: packings whose neighbour lists hold more pairs (~30 pairs of ~60 bytes)
+BYTES_PER_PARTICLE = 4096
+#: the engine numbers particles with 32-bit integers
+MAX_PARTICLES = 2**31 - 1
+
+
+def machine_memory() -> int | None:
+    """Bytes of memory this process may use: the physical memory (``SC_PHYS_PAGES * SC_PAGE_SIZE``), or a
+    container's lower limit (cgroup v2 ``memory.max``, v1 ``memory.limit_in_bytes``); None where unknown."""
+    try:
+        total: int | None = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        total = None
+    for limit in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(limit).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit() and int(text) > 0:
+            total = int(text) if total is None else min(total, int(text))
+        break
+    return total if total is not None and total > 0 else None
+
+
+def _many(n: float) -> str:
+    return f"{n:,.0f}" if math.isfinite(n) else "countless"
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB", "ZiB"):
+        if n < 1024.0 or unit == "ZiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024.0
+    raise AssertionError("unreachable")
+
+
+def _check_capacity(data: ScenarioFile, shapes: dict[str, Any], memory: int | None) -> None:
+    """Refuse a particle group or an inlet, and the whole scenario, that would not fit in ``memory`` bytes at
+    ``BYTES_PER_PARTICLE`` each (or beyond ``MAX_PARTICLES``), before any array is allocated: the field is the
+    group's ``particles[k].lattice`` / ``.positions`` or the inlet's ``inlets[k].total``."""
+    groups: list[tuple[str, float, str]] = []
+    for k, p in enumerate(data.particles):
+        what = "spheres" if p.shape is None else f"particles of shape {p.shape!r}"
+        if p.lattice is None:
+            groups.append((f"particles[{k}].positions", float(len(p.positions or ())), what))
+            continue
+        lat = p.lattice
+        r = float(p.radius) if p.shape is None else float(shapes[p.shape].bounding_radius)
+        axes = _lattice_axes(lat.lo, lat.hi, r, lat.spacing, lat.jitter)
+        size = " x ".join(map(_many, axes))
+        groups.append((f"particles[{k}].lattice", float(np.prod(axes)), f"{what} ({size})"))
+    for k, i in enumerate(data.inlets):
+        groups.append((f"inlets[{k}].total", float(i.total), "particles inserted"))
+    room = None if memory is None else memory // BYTES_PER_PARTICLE
+    fix = {"lattice": "use a larger spacing or a smaller box", "total": "insert fewer", "positions": "list fewer"}
+    total = 0.0
+    for field, n, what in groups:
+        total += n
+        for count, head in ((n, f"{_many(n)} {what}"),
+                            (total, f"with this group the scenario holds {_many(total)} particles (initial and "
+                                    f"inserted)")):
+            advice = fix[field.rsplit(".", 1)[-1]]
+            if room is not None and count > room:
+                need = count * BYTES_PER_PARTICLE
+                need = f"about {_bytes(need)} of" if math.isfinite(need) else "more than any machine has in"
+                raise ScenarioFileError([(field, f"{head} would need {need} memory (about {BYTES_PER_PARTICLE:,} "
+                                                 f"bytes a particle); this machine has {_bytes(memory)}, room for "
+                                                 f"about {room:,} particles: {advice}")])
+            if count > MAX_PARTICLES:
+                raise ScenarioFileError([(field, f"{head}: more than the {MAX_PARTICLES:,} particles a run can "
+                                                 f"hold (32-bit particle numbers); {advice}")])
+            if total == n:  # the first group (or all before it empty): the scenario's total is this group's
+                break
+
+
 def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, Any]]:
     s = data.simulation
     scene = Scene(gravity=tuple(s.gravity), inertia_factor=s.inertia_factor)
@@ -932,6 +1259,7 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
     for k, sh in enumerate(data.shapes):
         with _at(f"shapes[{k}]", f"shapes[{k}].{_shape_field(sh)}"):
             shapes[sh.name] = sh.build(base)
+    _check_capacity(data, shapes, machine_memory())  # before any group's arrays are made
     by_name = [(re.escape(f"materials.{m.name}"), f"materials[{k}]") for k, m in enumerate(data.materials)]
     for k, m in enumerate(data.materials):
         with _scene_fields(by_name, fallback=f"materials[{k}]"):

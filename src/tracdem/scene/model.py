@@ -237,21 +237,59 @@ class Polygon:
     material: str | None = None
 
     def validate(self, where: str) -> None:
+        field = f"{where}.vertices"
         v = np.asarray(self.vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
-            raise ScenarioError(f"{where}.vertices", "expected at least three finite (x, y, z) vertices")
+            raise ScenarioError(field, "expected at least three finite (x, y, z) vertices")
+        c = v - v.mean(axis=0)
+        scale = float(np.max(np.linalg.norm(c, axis=1)))
+        if not scale > 0.0:
+            raise ScenarioError(field, "the vertices all coincide (zero area)")
+        if np.linalg.svd(c / scale, compute_uv=False)[1] <= 1e-12:
+            raise ScenarioError(field, "the vertices are collinear (zero area)")
+        # the vertices span a plane; twice the signed area of the outline (Newell), zero for a symmetric bow-tie
+        if np.linalg.norm(np.sum(np.cross(c, np.roll(c, -1, axis=0)), axis=0)) <= 1e-12 * scale * scale:
+            raise ScenarioError(field, "the polygon crosses itself (its signed area is zero, as in a bow-tie); "
+                                       "list the vertices in order around it")
         n = polygon_normal(v)
-        if n is None:
-            raise ScenarioError(f"{where}.vertices", "the vertices are collinear (zero area)")
-        scale = np.max(np.linalg.norm(v - v.mean(axis=0), axis=1))
-        if np.max(np.abs((v - v[0]) @ n)) > 1e-9 * max(scale, 1e-300):
-            raise ScenarioError(f"{where}.vertices", "the polygon is not planar")
+        if np.max(np.abs((v - v[0]) @ n)) > 1e-9 * scale:
+            raise ScenarioError(field, "the polygon is not planar")
         k = v.shape[0]
+        turning = 0.0
         for a in range(k):
             e0 = v[(a + 1) % k] - v[a]
             e1 = v[(a + 2) % k] - v[(a + 1) % k]
-            if np.dot(np.cross(e0, e1), n) < -1e-12 * scale * scale:
-                raise ScenarioError(f"{where}.vertices", "the polygon is not convex (or not ordered around it)")
+            turn = float(np.dot(np.cross(e0, e1), n))
+            if turn < -1e-12 * scale * scale:
+                raise ScenarioError(field, "the polygon crosses itself; list the vertices in order around it"
+                                    if _crosses_itself(v, n) else
+                                    "the polygon is not convex (or not ordered around it)")
+            turning += float(np.arctan2(turn, float(np.dot(e0, e1))))
+        if turning > 3.0 * np.pi:  # every turn one way, but round more than once: a star such as a pentagram
+            raise ScenarioError(field, f"the polygon crosses itself (its outline winds "
+                                       f"{round(turning / (2.0 * np.pi))} times around); list the vertices in "
+                                       f"order around it")
+
+
+def _crosses_itself(v: np.ndarray, n: np.ndarray) -> bool:
+    """Whether two edges of the planar polygon ``v`` (k, 3), normal ``n``, that do not share a vertex cross."""
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    p = np.stack([v @ u, v @ np.cross(n, u)], axis=1)
+    k = p.shape[0]
+
+    def side(a, b, c) -> float:
+        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    for i in range(k):
+        a, b = p[i], p[(i + 1) % k]
+        for j in range(i + 2, k):
+            if (j + 1) % k == i:
+                continue  # adjacent through the last vertex
+            c, d = p[j], p[(j + 1) % k]
+            if side(a, b, c) * side(a, b, d) < 0.0 and side(c, d, a) * side(c, d, b) < 0.0:
+                return True
+    return False
 
 
 def polygon_normal(v: np.ndarray) -> np.ndarray | None:
