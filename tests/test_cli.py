@@ -11,43 +11,10 @@ from typer.testing import CliRunner
 
 from tracdem.cli import app
 from tracdem.core.frame import ContactTable, Frame, ParticleFrame
+from cli_cases import SMALL
 
 runner = CliRunner()
 ENV = {"COLUMNS": "200"}  # wide enough that rich wraps nothing
-
-SMALL = """\
-title = "eight spheres in a box"
-
-[simulation]
-end_time = 0.01
-output_interval = 0.005
-
-[[materials]]
-name = "grain"
-density = 2000.0
-
-[contact.particle_particle]
-k_n = 5000.0
-k_t = 2500.0
-restitution = 0.5
-friction_kinetic = 0.5
-
-[contact.particle_wall]
-k_n = 5000.0
-k_t = 2500.0
-restitution = 0.5
-friction_kinetic = 0.5
-
-[[particles]]
-material = "grain"
-radius = 0.007
-lattice = { lo = [0.0, 0.0, 0.0], hi = [0.03, 0.03, 0.03], spacing = 0.015 }
-
-[[walls]]
-type = "box"
-lo = [0.0, 0.0, 0.0]
-hi = [0.03, 0.1, 0.03]
-"""
 
 
 def invoke(*args: str):
@@ -317,8 +284,15 @@ def test_second_run_into_a_running_folder_is_refused(tmp_path: Path):
         assert "Traceback" not in second.stderr and "done" not in second.stdout
         assert first.poll() is None, "the first run is still running"
         assert (out / "scenario.toml").read_text() == first_text
-        first.send_signal(signal.SIGINT)  # Ctrl-C: the first run closes its files (exit 130)
-        _, err = first.communicate(timeout=60)
+        # Ctrl-C: the first run closes its files (exit 130). Python drops a KeyboardInterrupt that lands in a
+        # weakref callback ("Exception ignored in ..."), so, like a user, press it again until the run stops
+        for _ in range(30):
+            first.send_signal(signal.SIGINT)
+            try:
+                _, err = first.communicate(timeout=2)
+                break
+            except subprocess.TimeoutExpired:
+                continue
         assert first.returncode == 130, err
     finally:
         if first.poll() is None:

@@ -439,3 +439,31 @@ def test_half_written_frame_is_ignored_and_dropped_on_resume(tmp_path: Path) -> 
         assert_frames_equal(r.frame(1), frames[1])
         assert len(r.particles(3)) == 6
         assert r.h5["contacts/i"].shape[0] == 3 * 3 + 2
+
+
+def test_a_frame_interrupted_part_way_is_rolled_back(tmp_path):
+    """Ctrl-C (or a full disk) in the middle of a frame: its contact and particle rows were already appended when
+    the interruption came; the writer puts every dataset back to the last complete frame, so a reader sees one
+    consistent frame (before: datasets of different lengths, and an IndexError in ``tracdem info``)."""
+    import dataclasses
+
+    class Interrupt:
+        def __float__(self):
+            raise KeyboardInterrupt
+
+    path = tmp_path / "results.h5"
+    with ResultsWriter(path, capacity=4, static={}, attrs={}) as w:
+        w.write_frame(make_frame(0, [0, 1, 2], 3))
+        bad = dataclasses.replace(make_frame(10, [0, 1, 2, 3], 5), kinetic_energy=Interrupt())
+        with pytest.raises(KeyboardInterrupt):
+            w.write_frame(bad)
+    import h5py
+
+    with h5py.File(path, "r") as f:  # every dataset holds the one complete frame, no more
+        assert {f["particles"][name].shape[0] for name in f["particles"]} == {1}
+        assert {f["contacts"][name].shape[0] for name in f["contacts"]} == {3}
+        assert f["frames/contact_offset"].shape[0] == 2
+    with open_results(path) as res:
+        assert len(res) == 1 and list(res.steps) == [0]
+        res.verify()
+        assert len(res.frame(0).contacts) == 3

@@ -934,6 +934,36 @@ class ResultsWriter:
                 raise ValueError(f"contacts.{name}: expected shape {(m,) + trail}, got {arr.shape}")
             cdata[name] = arr.astype(dtype, copy=False)
 
+        try:
+            self._append(f, k, m0, n, m, ids, pdata, cdata, frame)
+        except BaseException:
+            # an interruption (Ctrl-C, a full disk) part-way through a frame: every dataset back to the last
+            # complete frame, so that readers never see a frame whose datasets disagree in length
+            self._rollback(f, k, m0)
+            raise
+        self._n = k + 1
+        self._m = m0 + m
+
+    def _rollback(self, f: h5py.File, k: int, m0: int) -> None:
+        """Every dataset back to ``k`` complete frames and ``m0`` contact rows."""
+        try:
+            for name in CONTACT_SPECS:
+                f["contacts"][name].resize((m0,) + f["contacts"][name].shape[1:])
+            for name in PARTICLE_SPECS:
+                f["particles"][name].resize((k,) + f["particles"][name].shape[1:])
+            for name in self._frame_scalars:
+                f["frames/extra"][name].resize((k,))
+            f["frames/contact_offset"].resize((k + 1,))
+            for name in FRAME_SPECS:
+                f["frames"][name].resize((k,))
+            f.flush()
+        except Exception:  # noqa: BLE001 - the file may be unwritable (a full disk): readers check lengths too
+            pass
+
+    def _append(self, f: h5py.File, k: int, m0: int, n: int, m: int, ids: np.ndarray, pdata: dict, cdata: dict,
+                frame: Frame) -> None:
+        """Write frame ``k`` (contact rows from ``m0``): contacts, particle rows, extras, then the frame scalars,
+        ``step`` last."""
         # 1. contacts
         for name, arr in cdata.items():
             ds = f["contacts"][name]
@@ -979,8 +1009,6 @@ class ResultsWriter:
             ds.resize((k + 1,))
             ds[k] = values[name]
         f.flush()
-        self._n = k + 1
-        self._m = m0 + m
 
     def flush(self) -> None:
         self._file.flush()
