@@ -472,10 +472,12 @@ def _info_table(res: Any, out_dir: Path, quick: bool) -> Table:
         if "shape_vertex_start" in static:
             start = np.asarray(static["shape_vertex_start"])
             vol = np.asarray(static["shape_volume"])
-            used = np.bincount(np.asarray(static["particle_shape"]), minlength=vol.size)
+            shape = np.asarray(static["particle_shape"])
+            used = np.bincount(shape[shape >= 0], minlength=vol.size)  # -1: a sphere of a mixed scene
             table.add_row("shapes", "; ".join(
-                f"#{k}: {int(start[k + 1] - start[k])} vertices, V = {vol[k]:.4g} m^3, {int(used[k])} particles"
-                for k in range(vol.size)))
+                [f"#{k}: {int(start[k + 1] - start[k])} vertices, V = {vol[k]:.4g} m^3, {int(used[k])} particles"
+                 for k in range(vol.size)] + ([f"spheres: {int(np.count_nonzero(shape < 0))} particles"]
+                                              if np.any(shape < 0) else [])))
         else:
             table.add_row("shapes", "spheres")
         if n:

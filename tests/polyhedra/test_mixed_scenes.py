@@ -177,3 +177,19 @@ def test_a_mixed_pouring_forms_every_pair_type(device):
     sim.step(int(round(0.3 / sim.dt)))
     kinds = set(np.asarray(sim.frame().contacts.kind).tolist())
     assert 9 in kinds and 1 in kinds and kinds & {6, 7, 8} and kinds & {2, 3, 4, 5}, kinds
+
+
+def test_a_mixed_run_writes_results_that_info_reads(tmp_path, device):
+    """A mixed run's results: `tracdem info` counts the cubes by shape and the spheres (particle_shape -1)."""
+    from typer.testing import CliRunner
+
+    from tracdem.cli import app
+
+    sc = _scene(e=0.3, mu=0.5, gravity=(0.0, -G, 0.0))
+    sc.add_plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    sc.add_polyhedra(ConvexPolyhedron.cube(L), [[0.0, 0.5 * L, 0.0]], material="stone")
+    sc.add_spheres([[0.0, L + R, 0.0], [0.03, R, 0.0]], R, material="glass")
+    Simulation(sc, device=device).run(0.01, out_dir=tmp_path / "mixed", output_interval=0.005, vtk=False)
+    result = CliRunner().invoke(app, ["info", str(tmp_path / "mixed")], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert "1 particles; spheres: 2 particles" in result.output and "sphere-polyhedron 1" in result.output
