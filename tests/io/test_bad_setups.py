@@ -376,3 +376,25 @@ def test_shipped_scenarios_pass_quietly():
         with warnings.catch_warnings():
             warnings.simplefilter("error", InitialOverlapWarning)
             tracdem.load_scenario(path)
+
+
+def test_a_polygon_wall_too_large_for_the_polyhedra_prism_is_refused():
+    """Polyhedra meet a polygon wall through the prism over it: a polygon of more than 32 vertices would not fit
+    the contact routines (a traceback in pack_shapes before); spheres take any polygon."""
+    import math
+
+    from tracdem import ContactModel, Scene
+    from tracdem.core.errors import ScenarioError
+    from tracdem.shapes.polyhedron import ConvexPolyhedron
+
+    ring = [(0.1 * math.cos(2 * math.pi * a / 40), 0.0, 0.1 * math.sin(2 * math.pi * a / 40)) for a in range(40)]
+    sc = Scene()
+    sc.add_material("stone", density=2000.0)
+    law = ContactModel(model="volume", k_n=5e7, restitution=0.5)
+    sc.set_contact("particle-particle", law)
+    sc.set_contact("particle-wall", law)
+    sc.add_polygon(ring[::-1])
+    sc.add_polyhedra(ConvexPolyhedron.cube(0.01), [[0.0, 0.02, 0.0]], material="stone")
+    with pytest.raises(ScenarioError) as e:
+        sc.validate()
+    assert e.value.field == "walls[0].vertices" and "at most 32 vertices" in str(e.value)

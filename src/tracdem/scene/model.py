@@ -761,6 +761,15 @@ def _check_shapes(scene: Scene) -> None:
                                    f"largest of {big_face} vertices); the contact routines take at most "
                                    f"{MAX_VERTS} vertices and {MAX_FACES} faces of at most {MAX_POLY // 2} "
                                    f"vertices: simplify the shape (fewer points, or a decimated mesh)")
+    # polyhedra meet a polygon wall through the solid prism over it (tracdem.engine.model.wall_prisms): a k-gon
+    # makes a prism of 2k vertices and k + 2 faces, whose caps have k vertices
+    limit = min(MAX_VERTS // 2, MAX_FACES - 2, MAX_POLY // 2)
+    for k, w in enumerate(scene.walls):
+        if isinstance(w, Polygon) and len(w.vertices) > limit:
+            raise ScenarioError(f"walls[{k}].vertices",
+                                f"a polygon wall of {len(w.vertices)} vertices in a scene with polyhedra: they meet "
+                                f"it through the solid prism over it, which the contact routines take for polygons "
+                                f"of at most {limit} vertices; split the wall into smaller polygons")
 
 
 def _plane_arrays(scene: Scene) -> tuple[list[int], np.ndarray, np.ndarray]:
