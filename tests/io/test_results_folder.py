@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from cli_cases import SMALL  # tests/ is on sys.path (its conftest.py)
 from test_results import make_frame  # tests/io is on sys.path (pytest's rootdir-less "prepend" import)
 from tracdem.cli import app
 from tracdem.io.checkpoint import read_checkpoint, write_checkpoint
@@ -36,39 +37,8 @@ LIMIT = 60  # s: every child process; far above what a fast failure takes
 runner = CliRunner()
 ENV = {"COLUMNS": "200"}
 
-SCENARIO = """\
-title = "eight spheres, 31 frames"
-
-[simulation]
-end_time = 0.03
-output_interval = 0.001
-
-[[materials]]
-name = "grain"
-density = 2000.0
-
-[contact.particle_particle]
-k_n = 5000.0
-k_t = 2500.0
-restitution = 0.5
-friction_kinetic = 0.5
-
-[contact.particle_wall]
-k_n = 5000.0
-k_t = 2500.0
-restitution = 0.5
-friction_kinetic = 0.5
-
-[[particles]]
-material = "grain"
-radius = 0.007
-lattice = { lo = [0.0, 0.0, 0.0], hi = [0.03, 0.03, 0.03], spacing = 0.015 }
-
-[[walls]]
-type = "box"
-lo = [0.0, 0.0, 0.0]
-hi = [0.03, 0.1, 0.03]
-"""
+SCENARIO = (SMALL.replace("eight spheres in a box", "eight spheres, 31 frames")
+            .replace("end_time = 0.01", "end_time = 0.03").replace("output_interval = 0.005", "output_interval = 0.001"))
 
 
 def child_env() -> dict[str, str]:
