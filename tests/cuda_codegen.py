@@ -24,9 +24,10 @@ from pathlib import Path
 def modules(include_polyhedra: bool) -> dict[str, object]:
     """Name -> Warp module (or module name) of every kernel module of the package."""
     import tracdem.simulation as simulation
-    from tracdem.collide import neighbors, polyhedra, spheres
+    from tracdem.collide import neighbors, polyhedra, spheres, walls
     from tracdem.integrate import rigid
     from tracdem.shapes import _overlap_kernel
+    from tracdem.walls import motion
 
     out: dict[str, object] = {}
     # the overlap routines (tracdem.shapes.overlap holds functions only) in both scratch layouts, pair and wall,
@@ -40,7 +41,7 @@ def modules(include_polyhedra: bool) -> dict[str, object]:
     if include_polyhedra:
         for key, kernel in sorted(polyhedra.POLYHEDRON_CONTACTS.items()):
             out[f"polyhedron_contacts(small={key})"] = kernel.module
-    for m in (spheres, neighbors, rigid, simulation):
+    for m in (walls, motion, neighbors, rigid, simulation):
         out[m.__name__] = m.__name__
     return out
 

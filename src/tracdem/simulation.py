@@ -40,6 +40,7 @@ from tracdem.engine import Contacts, Model, State
 from tracdem.engine import step as engine_step
 from tracdem.integrate.timestep import time_step_limits
 from tracdem.scene.model import Scene
+from tracdem.walls.motion import MotionSchedule, move_walls
 
 wp.set_module_options({"enable_backward": False})  # forward kernels only: faster compiles
 
@@ -50,6 +51,22 @@ STATIC_UNITS = {"radius": "m", "mass": "kg", "material": "-", "wall_point": "m",
 
 
 _KEEP_COMMANDS = 2  # recorded commands (and step graphs) kept per key: the list's two alternating array sets
+
+
+def wall_loads(scene: Scene, contacts) -> tuple[np.ndarray, np.ndarray]:
+    """Per wall: the total force (N) of the contacts on it and their torque (N m) about its torque point."""
+    from tracdem.scene.model import torque_point
+
+    n = len(scene.walls)
+    force, torque = np.zeros((n, 3)), np.zeros((n, 3))
+    on = contacts.j < 0
+    if n and np.any(on):
+        w = (-1 - contacts.j[on]).astype(np.int64)
+        f = contacts.force[on]
+        pts = np.array([torque_point(x) for x in scene.walls]).reshape(-1, 3)
+        np.add.at(force, w, f)
+        np.add.at(torque, w, np.cross(contacts.point[on] - pts[w], f))
+    return force, torque
 
 
 def _signature(v: Any) -> Any:
@@ -172,8 +189,6 @@ class Simulation:
         self.dt = dt
         self.seed = int(seed)
         self.max_speed = float(max_speed)
-        if len(scene.walls) > 32:
-            raise ScenarioError("walls", f"at most 32 walls are supported for now, got {len(scene.walls)}")
         self.model = Model(scene, self.device, seed=self.seed)
         self.capacity = self.model.capacity
         self.skin = float(skin) if skin is not None else 0.2 * self.model.r_max
@@ -205,6 +220,8 @@ class Simulation:
         self._flags_view = self.state.flags.numpy() if self.device.is_cpu else None  # zero-copy view on the CPU
         self._last_frame_time: float | None = None
         self.n_contacts = 0
+        self._wall_steps_valid = MotionSchedule(self.model.wallset.speeds).steps_valid(0.5 * self.skin, self.dt)
+        self._wall_rebuild_step: int | None = None
 
     # ---- properties ----------------------------------------------------------------------------------------
     @property
@@ -253,8 +270,11 @@ class Simulation:
         if self._sort_due():
             src = engine_step.reorder(self.model, self.state, self.contacts)
             self._last_sort_step = self.step_count
-        engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src)
+        engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src, self.dt)
         self._needs_rebuild = False
+        # moving walls: the list holds while no wall point has moved half a skin (a bound from the motions' speeds)
+        n_valid = self._wall_steps_valid
+        self._wall_rebuild_step = None if n_valid is None else self.step_count + n_valid
         self.commands.clear()
 
     def _insertion_step(self) -> bool:
@@ -336,12 +356,14 @@ class Simulation:
         demo slide box."""
         cmd = self.commands.get(key)
         if cmd is None:
-            kernel, inputs, outputs = make()
+            made = make()
+            kernel, inputs, outputs = made[:3]
+            dim = made[3] if len(made) > 3 else self.capacity
             # a rebuild swaps the list between two array sets: a command recorded on the same arrays before is
             # taken again (recording packs every argument; kept with the arrays, so their memory stays theirs)
-            sig = (id(kernel), self.capacity, _signature(inputs), _signature(outputs))
+            sig = (id(kernel), dim, _signature(inputs), _signature(outputs))
             hit = _take_recent(self._cmd_cache.setdefault(key, []), lambda e: e[0] == sig, lambda: (
-                sig, wp.launch(kernel, dim=self.capacity, inputs=inputs, outputs=outputs, device=self.device,
+                sig, wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device,
                                record_cmd=True), (kernel, inputs, outputs)))
             cmd = self.commands[key] = hit[1]
         return cmd
@@ -418,6 +440,8 @@ class Simulation:
             self._needs_rebuild = True
             self.state.flags.zero_()
         self.step_count += 1
+        if self._wall_rebuild_step is not None and self.step_count >= self._wall_rebuild_step:
+            self._needs_rebuild = True
 
     def step(self, n: int = 1) -> None:
         """Advance n steps."""
@@ -438,11 +462,35 @@ class Simulation:
             id=ids, position=st.pos.numpy()[slots].copy(), velocity=st.vel.numpy()[slots].copy(),
             angular_velocity=st.omega.numpy()[slots].copy(), orientation=quat, radius=host["radius"][ids].copy(),
             mass=host["mass"][ids].copy(), material=host["material"][ids].copy())
-        contacts = self.contacts.table(st.slot_id_np, kinds=self.model.polyhedra)
+        ws = self.model.wallset
+        contacts = self.contacts.table(st.slot_id_np, kinds=self.model.polyhedra, prim_wall=ws.prim_wall,
+                                       prim_local=ws.prim_local)
         self.n_contacts = len(contacts)
         ke = 0.5 * float(np.sum(pf.mass * np.sum(pf.velocity**2, axis=1)))
         ke += self._rotational_energy(ids, quat, pf.angular_velocity)
         return Frame(step=self.step_count, time=self.time, particles=pf, contacts=contacts, kinetic_energy=ke)
+
+    def wall_pose(self, wall: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Wall ``wall``'s pose at the current time as the device computes it (``tracdem.walls.motion``):
+        (R (3, 3), c (3,), u (3,)) with a reference point X at x = R (X - c) + c + u."""
+        from scipy.spatial.transform import Rotation
+
+        m = self.model.motion
+        if self.scene.walls[wall].motion is not None:
+            wp.launch(move_walls, dim=self.model.n_walls, inputs=[m, self.state.clock, self.dt], device=self.device)
+        q = m.rot.numpy()[wall]
+        return Rotation.from_quat(q).as_matrix(), m.center0.numpy()[wall].copy(), m.shift.numpy()[wall].copy()
+
+    def wall_vertices(self, wall: int) -> np.ndarray:
+        """The world positions (n, 3) of a polygon's or a mesh's vertices at the current time (device pose)."""
+        r, c, u = self.wall_pose(wall)
+        return (np.asarray(self.scene.walls[wall].vertices, float) - c) @ r.T + c + u
+
+    def wall_loads(self, frame: Frame | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The force (n_walls, 3) N that the particles exert on each wall and its torque (n_walls, 3) N m about
+        the wall's torque point (``tracdem.scene.model.torque_point``), from a frame's contacts (default: this
+        step's)."""
+        return wall_loads(self.scene, (frame or self.frame()).contacts)
 
     def by_id(self, name: str) -> np.ndarray:
         """A per-particle array of the state (``"pos"``, ``"vel"``, ``"omega"``, ``"quat"``, ``"active"``...) or
@@ -522,6 +570,7 @@ class Simulation:
         self.commands.clear()
         self._flags_view = self.state.flags.numpy() if self.device.is_cpu else None
         self.step_count = int(attrs["step"])
+        self.state.clock = wp.array(np.array([self.step_count], np.int64), dtype=wp.int64, device=self.device)
         self._last_checkpoint_step = self.step_count
         self.dt = float(attrs["dt"])
         self._needs_rebuild = bool(attrs["needs_rebuild"])

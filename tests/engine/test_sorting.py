@@ -55,9 +55,8 @@ def test_histories_survive_a_reorder(device):
     sim = Simulation(_scene(), dt=2e-5, device=device, sort_every=0)
     sim.step(6000)  # the lattice has collapsed into a pile: many sticking and rolling contacts
     before = _canonical_pairs(sim)
-    walls_before = {(int(sim.state.slot_id_np[s]), w): (sim.contacts.wall_hist.numpy()[s * sim.model.n_walls + w],
-                                                   sim.contacts.wall_rhist.numpy()[s * sim.model.n_walls + w])
-                    for s in range(sim.capacity) for w in range(sim.model.n_walls)}
+    patches = sim.model.wallset.prim_patch
+    walls_before = sim.contacts.wall_histories(sim.state.slot_id_np, patches)
     slots_before = sim.state.slot_id_np.copy()
     sim.sort_every = 1
     sim.rebuild()
@@ -73,11 +72,12 @@ def test_histories_survive_a_reorder(device):
     for key, (h, hr) in after.items():  # pairs that are new to the list start from zero
         if key not in before:
             assert not np.any(h) and not np.any(hr)
-    for s in range(sim.capacity):
-        for w in range(sim.model.n_walls):
-            h, hr = walls_before[(int(sim.state.slot_id_np[s]), w)]
-            np.testing.assert_array_equal(sim.contacts.wall_hist.numpy()[s * sim.model.n_walls + w], h)
-            np.testing.assert_array_equal(sim.contacts.wall_rhist.numpy()[s * sim.model.n_walls + w], hr)
+    walls_after = sim.contacts.wall_histories(sim.state.slot_id_np, patches)
+    touching = [k for k, (h, hr) in walls_before.items() if np.any(h != 0.0)]
+    assert len(touching) > 10  # the pile's wall contacts
+    for key in touching:  # each (particle, wall) history follows its particle to its new slot
+        np.testing.assert_array_equal(walls_after[key][0], walls_before[key][0])
+        np.testing.assert_array_equal(walls_after[key][1], walls_before[key][1])
     # the model arrays follow their particles
     np.testing.assert_array_equal(sim.model.radius.numpy(), sim.model.host["radius"][sim.state.slot_id_np])
     np.testing.assert_array_equal(sim.by_id("radius"), sim.model.host["radius"])

@@ -27,11 +27,11 @@ from __future__ import annotations
 
 import warp as wp
 
-from tracdem.collide.spheres import (ContactRecords, Walls, end_wall_contact, min_moment, pair_params,
-                                     rolling_inertia, wall_params, write_record)
+from tracdem.collide.spheres import ContactRecords, min_moment, pair_params, rolling_inertia, write_record
+from tracdem.collide.walls import Walls, sphere_primitive
 from tracdem.collide.geometry import cap_volume, lens_volume
 from tracdem.collide.sphere_polyhedron import sphere_polyhedron_geometry
-from tracdem.collide.spheres import sphere_wall_geometry
+from tracdem.walls.motion import Motions, from_wall, to_wall, wall_velocity
 from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.laws.spheres import sphere_contact_area, sphere_contact_law
 from tracdem.core.types import Quat, Real, Vec3
@@ -110,6 +110,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         pp_sp: wp.array(dtype=ContactParams),
         pw_s: wp.array(dtype=ContactParams),
         walls: Walls,
+        motion: Motions,
         # state
         active: wp.array(dtype=wp.int32),
         pos: wp.array(dtype=Vec3),
@@ -122,10 +123,11 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         pair_j: wp.array(dtype=wp.int32),
         pair_hist: wp.array(dtype=Vec3),
         pair_rhist: wp.array(dtype=Vec3),
+        wall_start: wp.array(dtype=wp.int32),
+        wall_count: wp.array(dtype=wp.int32),
+        wall_prim: wp.array(dtype=wp.int32),
         wall_hist: wp.array(dtype=Vec3),
         wall_rhist: wp.array(dtype=Vec3),
-        wall_mask: wp.array(dtype=wp.int32),
-        wall_near: wp.array(dtype=wp.int32),
         dt: Real,
         rolling: int,
         record: int,
@@ -133,6 +135,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         wall_rec: ContactRecords,
         pair_kind_out: wp.array(dtype=wp.int8),
         wall_kind_out: wp.array(dtype=wp.int8),
+        wall_prim_out: wp.array(dtype=wp.int32),
         # accumulators
         force: wp.array(dtype=Vec3),
         torque: wp.array(dtype=Vec3),
@@ -293,81 +296,151 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 n_in += vertices_inside(table, shape[j], si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
                 pair_kind_out[k] = wp.int8(pair_kind(n_in))
 
-        mask = wall_mask[i]
-        near = wall_near[i]
-        new_mask = int(0)
-        for w in range(walls.count):
-            slot = i * walls.count + w
+        k = wall_start[i]
+        end = k + wall_count[i]
+        while k < end:
+            # one patch of one wall: its consecutive rows (tracdem.collide.walls)
+            head = k
+            patch = walls.patch[wall_prim[k]]
+            w = walls.wall[wall_prim[k]]
+            moving = motion.kind[w] != 0
+            x = xi  # i's centroid and orientation in the wall's reference frame
+            q_w = qi
+            if moving:
+                x = to_wall(motion, w, xi)
+                q_w = wp.quat_inverse(motion.rot[w]) * qi
             if wp.static(mixed_flag):
                 if si < 0:
-                    # a sphere: the sphere-wall contact of tracdem.collide.spheres
-                    q_w = xi
-                    s_w = zero
-                    n_w = zv
-                    d_w = zero
-                    if (near >> w) & 1 != 0:
-                        q_w, s_w, n_w = sphere_wall_geometry(walls, w, xi)
-                        d_w = ri - s_w
-                    if d_w <= zero or wp.length_sq(n_w) == zero:
-                        end_wall_contact(wall_hist, wall_rhist, wall_rec, slot, (mask >> w) & 1, record)
+                    # a sphere: the sphere-wall contact of tracdem.collide.spheres (closest point of the patch)
+                    best_s = Real(1.0e300)
+                    best_q = x
+                    best_n = zv
+                    best_p = int(-1)
+                    while k < end:
+                        pr = wall_prim[k]
+                        if walls.patch[pr] != patch:
+                            break
+                        q_s, s_s, n_s, counts = sphere_primitive(walls, pr, x)
+                        if counts == 1 and s_s < best_s and wp.length_sq(n_s) > zero:
+                            best_s = s_s
+                            best_q = q_s
+                            best_n = n_s
+                            best_p = pr
+                        if record == 1:
+                            wall_rec.flag[k] = 0
+                        k += 1
+                    d_w = ri - best_s
+                    if best_p < 0 or d_w <= zero:
+                        wall_hist[head] = zv
+                        wall_rhist[head] = zv
                         continue
-                    new_mask = new_mask | (1 << w)
-                    arm_w = q_w - xi
-                    pws = wall_params(pw_s, n_materials, mat_i, walls, w)
-                    f, m_roll, h, hr = sphere_contact_law(pws, d_w, n_w, -(vi + wp.cross(wi, arm_w)), -wi,
-                                                          wall_hist[slot], wall_rhist[slot], mi, ri, ii, dt)
-                    area_w = sphere_contact_area(pws, s_w, ri, d_w, ri)
+                    q_c = best_q
+                    n_w = best_n
+                    v_w = zv
+                    om_w = zv
+                    if moving:
+                        q_c = from_wall(motion, w, best_q)
+                        n_w = wp.quat_rotate(motion.rot[w], best_n)
+                        v_w = wall_velocity(motion, w, q_c)
+                        om_w = motion.omega[w]
+                    arm_w = q_c - xi
+                    pws = pw_s[mat_i * (n_materials + 1) + walls.material[w] + 1]
+                    f, m_roll, h, hr = sphere_contact_law(pws, d_w, n_w, v_w - (vi + wp.cross(wi, arm_w)), om_w - wi,
+                                                          wall_hist[head], wall_rhist[head], mi, ri, ii, dt)
+                    area_w = sphere_contact_area(pws, best_s, ri, d_w, ri)
                     if wp.static(cohesive_flag):
                         f = f - cohesion_attraction(pws, area_w, d_w) * n_w
-                    wall_hist[slot] = h
-                    wall_rhist[slot] = hr
+                    wall_hist[head] = h
+                    wall_rhist[head] = hr
                     f_i = f_i - f
                     t_i = t_i - wp.cross(arm_w, f) - m_roll
                     if record == 1:
-                        write_record(wall_rec, slot, q_w, n_w, d_w, cap_volume(ri, d_w), area_w, f)
-                        wall_kind_out[slot] = wp.int8(KIND_SPHERE_WALL)
+                        write_record(wall_rec, head, q_c, n_w, d_w, cap_volume(ri, d_w), area_w, f)
+                        wall_kind_out[head] = wp.int8(KIND_SPHERE_WALL)
+                        wall_prim_out[head] = best_p
                     continue
+            # a polyhedron: the overlaps with the solids of the patch's primitives, summed into one contact
+            qw_inv = wp.quat_inverse(q_w)
             vol = zero
-            c_b = zv
+            vc_b = zv
             s_b = zv
             g_b = zv
-            nw_b = zv
-            off = zero
-            ps = int(-1)  # the prism of a polygon wall (shape index), -1 for a plane
-            rel = zv
-            rel_rot = qi
-            if (near >> w) & 1 != 0:
-                nw = walls.normal[w]
-                nw_b = wp.quat_rotate(qi_inv, nw)
-                off = wp.dot(nw, walls.point[w] - xi)
-                if walls.kind[w] == 0:
-                    vol, c_b, s_b, g_b = overlap_polyhedron_halfspace_moment_scratch(table, si, nw_b, off, vb, rb,
-                                                                                      lay)
+            n_in = int(0)
+            best_p = wall_prim[k]
+            best_v = zero
+            while k < end:
+                pr = wall_prim[k]
+                if walls.patch[pr] != patch:
+                    break
+                if record == 1:
+                    wall_rec.flag[k] = 0
+                k += 1
+                nw = walls.normal[pr]
+                off = wp.dot(nw, walls.point[pr] - x)
+                v_p = zero
+                c_p = zv
+                s_p = zv
+                g_p = zv
+                ps = int(-1)
+                rel = zv
+                rel_rot = q_w
+                nw_b = wp.quat_rotate(qw_inv, nw)
+                if walls.kind[pr] == 0:
+                    v_p, c_p, s_p, g_p = overlap_polyhedron_halfspace_moment_scratch(table, si, nw_b, off, vb, rb, lay)
                 else:
-                    # two-sided polygon: the solid prism on the side away from i's centroid
-                    slot2 = 2 * w
-                    if off > zero:
-                        slot2 = 2 * w + 1
+                    # the solid behind the primitive; two-sided ones: the one on the side away from i's centroid
+                    slot2 = 2 * pr
+                    if off > zero and (walls.kind[pr] == 1 or walls.two_sided[w] != 0):
+                        slot2 = 2 * pr + 1
                     ps = walls.prism_shape[slot2]
-                    rel = wp.quat_rotate(qi_inv, walls.prism_pos[slot2] - xi)
-                    rel_rot = qi_inv * walls.prism_quat[slot2]
-                    vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, ps, rel, rel_rot, vb, rb, lay)
+                    if ps < 0:
+                        continue
+                    rel = wp.quat_rotate(qw_inv, walls.prism_pos[slot2] - x)
+                    rel_rot = qw_inv * walls.prism_quat[slot2]
+                    v_p, c_p, s_p, g_p = overlap_polyhedra_moment_scratch(table, si, ps, rel, rel_rot, vb, rb, lay)
+                if v_p <= zero:
+                    continue
+                vol += v_p
+                vc_b += v_p * c_p
+                s_b += s_p
+                g_b += g_p
+                if v_p > best_v:
+                    best_v = v_p
+                    best_p = pr
+                if record == 1:
+                    a_p = wp.length(s_p)
+                    tol = zero
+                    if a_p > zero:
+                        tol = v_p / a_p
+                    if ps < 0:
+                        v0 = table.vert_start[si]
+                        for kk in range(table.vert_count[si]):
+                            if wp.dot(nw_b, table.verts[v0 + kk]) < off + tol:
+                                n_in += 1
+                    else:  # i's vertices in the solid (or within the depth of its surface)
+                        qj_inv = wp.quat_inverse(rel_rot)
+                        n_in += vertices_inside(table, ps, si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
             area = wp.length(s_b)
             if vol <= zero or area <= zero:
-                end_wall_contact(wall_hist, wall_rhist, wall_rec, slot, (mask >> w) & 1, record)
+                wall_hist[head] = zv
+                wall_rhist[head] = zv
                 continue
-            new_mask = new_mask | (1 << w)
+            c_b = vc_b / vol
             n = wp.quat_rotate(qi, s_b / area)
             arm_i = wp.quat_rotate(qi, c_b)
             v_rel = -(vi + wp.cross(wi, arm_i))
+            om_w = zv
+            if moving:
+                v_rel = wall_velocity(motion, w, xi + arm_i) + v_rel
+                om_w = motion.omega[w]
             a_ref = ref_area[i]
-            pwp = wall_params(pw, n_materials, mat_i, walls, w)
-            f, m_roll, h, hr = polyhedron_contact_law(pwp, vol, area, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
-                                                      mi, ri, ii, a_ref, dt)
+            pwp = pw[mat_i * (n_materials + 1) + walls.material[w] + 1]
+            f, m_roll, h, hr = polyhedron_contact_law(pwp, vol, area, n, v_rel, om_w - wi, wall_hist[head],
+                                                      wall_rhist[head], mi, ri, ii, a_ref, dt)
             if wp.static(cohesive_flag):
                 f = f - cohesion_attraction(pwp, area, vol / area) * n
-            wall_hist[slot] = h
-            wall_rhist[slot] = hr
+            wall_hist[head] = h
+            wall_rhist[head] = hr
             f_arm = f
             m_i = zv
             if pwp.model == _MODEL_ENERGY:
@@ -377,26 +450,15 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
             f_i = f_i - f
             t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
             if record == 1:
-                write_record(wall_rec, slot, xi + arm_i, n, vol / area, vol, area, f)
-                n_in = int(0)
-                v0 = table.vert_start[si]
-                tol = vol / area
-                if ps < 0:
-                    for kk in range(table.vert_count[si]):
-                        if wp.dot(nw_b, table.verts[v0 + kk]) < off + tol:
-                            n_in += 1
-                else:  # i's vertices in the prism (or within the depth of its surface)
-                    qj_inv = wp.quat_inverse(rel_rot)
-                    n_in = vertices_inside(table, ps, si, wp.quat_rotate(qj_inv, -rel), qj_inv, tol)
+                write_record(wall_rec, head, xi + arm_i, n, vol / area, vol, area, f)
                 kind = KIND_FACE_WALL
                 if n_in <= 1:
                     kind = KIND_VERTEX_WALL
                 elif n_in == 2:
                     kind = KIND_EDGE_WALL
-                wall_kind_out[slot] = wp.int8(kind)
+                wall_kind_out[head] = wp.int8(kind)
+                wall_prim_out[head] = best_p
 
-        if new_mask != mask:
-            wall_mask[i] = new_mask
         wp.atomic_add(force, i, f_i)
         wp.atomic_add(torque, i, t_i)
 

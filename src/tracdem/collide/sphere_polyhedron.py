@@ -11,12 +11,12 @@ Conventions
 - Results of :func:`sphere_polyhedron_geometry`: ``q`` the point of the polyhedron's surface closest to ``c``;
   ``dist`` the signed distance from ``c`` to the surface (``> 0`` outside, ``<= 0`` inside or on it); ``n`` the
   unit contact normal pointing *from the sphere centre towards the polyhedron* (the convention of
-  :mod:`tracdem.collide.geometry` and of ``tracdem.collide.spheres.sphere_wall_geometry``: from i, the sphere,
+  :mod:`tracdem.collide.geometry` and of ``tracdem.collide.walls.sphere_primitive``: from i, the sphere,
   into j); ``feature`` which feature ``q`` lies on, 0 face, 1 edge, 2 vertex (0 for a centre inside).
 - The normal is ``n = (q - c) / dist`` with the *signed* dist in both cases. Outside it is the unit vector from c
   to q. Inside, with f the face of least penetration, it is ``-n_f`` (minus the outward face normal): the same
   direction as just outside that face, so n is continuous across the surface and a centre that has crossed a
-  face is still pushed back out along ``+n_f``, exactly as ``sphere_wall_geometry`` keeps ``n = -n_wall`` for a
+  face is still pushed back out along ``+n_f``, exactly as ``sphere_primitive`` keeps ``n = -n_wall`` for a
   centre behind a plane wall. (Taking ``n = +n_f`` inside would flip the force on crossing the surface.)
 - A sphere of radius R touches when ``dist < R``; the overlap depth is ``R - dist``, the contact point ``q``, the
   force on the sphere along ``-n``.
@@ -45,7 +45,7 @@ Method (exact for a convex polyhedron, no iteration, no allocation: loops over t
 
 Contact law: this module gives geometry only. The contact is treated with the sphere law, as against a wall on
 the closest feature: the overlap ``R - dist`` along ``n`` at the point ``q``, exactly like the sphere-wall contact
-(``sphere_wall_geometry`` with the geometry of :mod:`tracdem.collide.geometry`), the polyhedron locally replaced
+(``sphere_primitive`` with the geometry of :mod:`tracdem.collide.geometry`), the polyhedron locally replaced
 by the plane through q normal to n.
 
 CUDA: plain scalar/vector code in loops with run-time bounds over the table's arrays; no ``wp.zeros``, no

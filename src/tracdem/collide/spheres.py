@@ -12,54 +12,37 @@ registers and added once, j's are added atomically. ``rolling == 0`` (no contact
 skips the rolling-history traffic; the ``linear`` variant (one material, linear law, no rolling resistance) calls
 ``linear_contact_law`` on the one parameter set without a lookup per pair.
 
-``sphere_wall_contacts``: one thread per particle, every wall. Wall histories are kept per (particle, wall) slot;
-a bit per wall in ``wall_mask[i]`` says which slots hold a history, and a second mask ``wall_near[i]``, made at
-each list build, says which walls are within reach, so a particle far from every wall returns at once and the
-loop over the walls stops after the last one in reach or with a history. Up to 32 walls for now. Why a kernel of its own: the wall loop inside the pair kernel made the pair kernel 30-40 % slower
-at 1,000-8,000 settled spheres, of which a third or less are near a wall (measured on throwaway copies, ns per
-particle: pairs alone 120 plus walls alone 20 at N = 1,000, 136 plus 12 at 8,000, against 182-188 and 190-203
-fused); the pair loop compiles to faster code without the wall code in the same function.
+``sphere_wall_contacts``: one thread per particle walks its rows of wall primitives (``tracdem.collide.walls``:
+built with the list, sorted by primitive so that a patch's rows are consecutive), one contact per patch at its
+closest point, the history on the patch's head row; a particle with no primitive in reach returns at once. A
+moving wall's pose (``tracdem.walls.motion``) takes the particle into the wall's frame and its surface velocity
+enters the relative velocity. Why a kernel of its own: the wall loop inside the pair kernel made the pair kernel
+30-40 % slower at 1,000-8,000 settled spheres, of which a third or less are near a wall (measured on throwaway
+copies, ns per particle: pairs alone 120 plus walls alone 20 at N = 1,000, 136 plus 12 at 8,000, against 182-188
+and 190-203 fused); the pair loop compiles to faster code without the wall code in the same function.
 
 When ``record == 1`` every contact of the step also writes its output record (point, normal, depth, volume, area,
 force on j), which ``Simulation.frame()`` compacts on the host.
 
-Wall codes: ``wall_type`` 0 = infinite plane (point, normal into the particles' side), 1 = convex polygon
-(vertices ``wall_verts[wall_vstart : wall_vstart + wall_vcount]``, counter-clockwise about ``wall_normal``).
+Wall records are per row (the head row of each patch in contact); ``wall_prim_out`` names the primitive.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from tracdem.collide.geometry import cap_volume, closest_point_polygon, lens_volume
-from tracdem.core.types import Quat, Real, Vec3
+from tracdem.collide.geometry import cap_volume, lens_volume
+from tracdem.collide.walls import Walls, sphere_primitive
+from tracdem.core.types import Real, Vec3
 from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.laws.params import ContactParams
 from tracdem.laws.spheres import linear_contact_law, sphere_contact_area, sphere_contact_law
+from tracdem.walls.motion import Motions, from_wall, to_wall, wall_velocity
 
 
 
 
 wp.set_module_options({"enable_backward": False})
-
-
-@wp.struct
-class Walls:
-    count: int
-    kind: wp.array(dtype=wp.int32)
-    point: wp.array(dtype=Vec3)
-    normal: wp.array(dtype=Vec3)
-    vstart: wp.array(dtype=wp.int32)
-    vcount: wp.array(dtype=wp.int32)
-    verts: wp.array(dtype=Vec3)
-    # the wall's material (-1: none, a rigid wall): its column of the particle-wall parameter tables
-    material: wp.array(dtype=wp.int32)
-    # polyhedron scenes only (``tracdem.collide.polyhedra``): the solid prisms of the polygon walls, two per wall
-    # (slot 2 w: behind the polygon, on -normal; 2 w + 1: in front), as shapes of the scene's ShapeTable with their
-    # world poses; -1 for planes and in sphere scenes
-    prism_shape: wp.array(dtype=wp.int32)
-    prism_pos: wp.array(dtype=Vec3)
-    prism_quat: wp.array(dtype=Quat)
 
 
 @wp.struct
@@ -87,30 +70,12 @@ def write_record(rec: ContactRecords, slot: int, point: Vec3, n: Vec3, d: Real, 
 
 
 @wp.func
-def end_wall_contact(wall_hist: wp.array(dtype=Vec3), wall_rhist: wp.array(dtype=Vec3), rec: ContactRecords,
-                     slot: int, had_history: int, record: int):
-    """Wall row ``slot`` has no contact this step: its histories are zeroed (when it held one) and, on a record
-    step, its record is cleared."""
-    if had_history != 0:
-        wall_hist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
-        wall_rhist[slot] = Vec3(Real(0.0), Real(0.0), Real(0.0))
-    if record == 1:
-        rec.flag[slot] = 0
-
-
-@wp.func
 def pair_params(pp: wp.array(dtype=ContactParams), p_same: ContactParams, n_materials: int, mat_i: int, mat_j: int):
     """The contact parameters of a pair of materials (``p_same``, loaded once per particle, when they are equal)."""
     p = p_same
     if mat_j != mat_i:
         p = pp[mat_i * n_materials + mat_j]
     return p
-
-
-@wp.func
-def wall_params(pw: wp.array(dtype=ContactParams), n_materials: int, mat_i: int, walls: Walls, w: int):
-    """The contact parameters of a particle of material ``mat_i`` against wall w (``tracdem.laws.params``)."""
-    return pw[mat_i * (n_materials + 1) + walls.material[w] + 1]
 
 
 @wp.func
@@ -128,47 +93,6 @@ def rolling_inertia(p: ContactParams, inertia: wp.array(dtype=Vec3), i_min: Real
         ij = min_moment(inertia, j)
         i_eff = i_min * ij / (i_min + ij)
     return i_eff
-
-
-@wp.func
-def sphere_wall_geometry(walls: Walls, w: int, xi: Vec3):
-    """Closest wall point q, distance s (signed for planes) and the normal n from the sphere into the wall."""
-    zero = Real(0.0)
-    nw = walls.normal[w]
-    q = xi
-    s = zero
-    n = Vec3(zero, zero, zero)
-    if walls.kind[w] == 0:
-        s = wp.dot(xi - walls.point[w], nw)
-        q = xi - s * nw
-        n = -nw
-    else:
-        q = closest_point_polygon(xi, walls.point[w], nw, walls.verts, walls.vstart[w], walls.vcount[w])
-        s = wp.length(xi - q)
-        if s > zero:
-            n = (q - xi) / s
-    return q, s, n
-
-
-@wp.kernel
-def near_walls(
-    pos: wp.array(dtype=Vec3),
-    radius: wp.array(dtype=Real),
-    active: wp.array(dtype=wp.int32),
-    walls: Walls,
-    skin: Real,
-    wall_near: wp.array(dtype=wp.int32),
-):
-    """At each neighbour-list build: bit w of wall_near[i] is set when wall w lies within r_i + skin of particle i
-    (while no particle moves more than skin / 2, no other wall can be touched before the next build)."""
-    i = wp.tid()
-    bits = int(0)
-    if active[i] != 0:
-        for w in range(walls.count):
-            q, s, n = sphere_wall_geometry(walls, w, pos[i])
-            if s < radius[i] + skin:
-                bits = bits | (1 << w)
-    wall_near[i] = bits
 
 
 def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool, cohesive_flag: bool):
@@ -295,97 +219,124 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
         n_materials: int,
         pw: wp.array(dtype=ContactParams),
         walls: Walls,
+        motion: Motions,
         # state
         active: wp.array(dtype=wp.int32),
         pos: wp.array(dtype=Vec3),
         vel_pred: wp.array(dtype=Vec3),
         omega_pred: wp.array(dtype=Vec3),
         # contacts
+        wall_start: wp.array(dtype=wp.int32),
+        wall_count: wp.array(dtype=wp.int32),
+        wall_prim: wp.array(dtype=wp.int32),
         wall_hist: wp.array(dtype=Vec3),
         wall_rhist: wp.array(dtype=Vec3),
-        wall_mask: wp.array(dtype=wp.int32),
-        wall_near: wp.array(dtype=wp.int32),
         dt: Real,
         wall_rec: ContactRecords,
+        wall_prim_out: wp.array(dtype=wp.int32),
         touch: Real,
         # accumulators
         force: wp.array(dtype=Vec3),
         torque: wp.array(dtype=Vec3),
     ):
         i = wp.tid()
-        mask = wall_mask[i]
-        near = wall_near[i]
-        if wp.static(not record_flag):
-            if (mask | near) == 0:
-                return  # no wall within reach and no wall history: most particles of a bed
+        cnt = wall_count[i]
+        if cnt == 0:
+            return  # no primitive within reach: most particles of a bed
         if active[i] == 0:
             return
         zero = Real(0.0)
+        zv = Vec3(zero, zero, zero)
         xi = pos[i]
         vi = vel_pred[i]
         wi = omega_pred[i]
         ri = radius[i]
         mi = mass[i]
         ii = min_moment(inertia, i)
-        f_i = Vec3(zero, zero, zero)
-        t_i = Vec3(zero, zero, zero)
+        f_i = zv
+        t_i = zv
         mat_i = material[i]
-        new_mask = int(0)
-        todo = near | mask
-        for w in range(walls.count):
-            if wp.static(not record_flag):
-                if (todo >> w) == 0:
-                    break  # no wall from w on is in reach or holds a history (2-3 % of a settled bed's step)
-            slot = i * walls.count + w
-            if (near >> w) & 1 == 0:
+        touched = int(0)
+        k = wall_start[i]
+        end = k + cnt
+        while k < end:
+            # one patch: its consecutive rows; the contact at its closest point whose feature counts
+            head = k
+            patch = walls.patch[wall_prim[k]]
+            w = walls.wall[wall_prim[k]]
+            moving = motion.kind[w] != 0
+            x = xi
+            if moving:
+                x = to_wall(motion, w, xi)
+            best_s = Real(1.0e300)
+            best_q = x
+            best_n = zv
+            best_p = int(-1)
+            while k < end:
+                p = wall_prim[k]
+                if walls.patch[p] != patch:
+                    break
+                q, s, n, counts = sphere_primitive(walls, p, x)
+                if counts == 1 and s < best_s and wp.length_sq(n) > zero:
+                    best_s = s
+                    best_q = q
+                    best_n = n
+                    best_p = p
                 if wp.static(record_flag):
-                    wall_rec.flag[slot] = 0
-                continue
-            q, s, n = sphere_wall_geometry(walls, w, xi)
-            d = ri - s
+                    wall_rec.flag[k] = 0
+                k += 1
+            d = ri - best_s
             d_t = d
             if wp.static(cohesive_flag):
                 d_t = d + touch  # a cohesive law may reach beyond contact
-            if d_t <= zero or wp.length_sq(n) == zero:
-                if (mask >> w) & 1 != 0:
-                    wall_hist[slot] = Vec3(zero, zero, zero)
-                    wall_rhist[slot] = Vec3(zero, zero, zero)
-                if wp.static(record_flag):
-                    wall_rec.flag[slot] = 0
+            if best_p < 0 or d_t <= zero:
+                wall_hist[head] = zv
+                wall_rhist[head] = zv
                 continue
-            new_mask = new_mask | (1 << w)
+            touched = 1
+            q = best_q
+            n = best_n
+            v_wall = zv
+            w_wall = zv
+            if moving:
+                q = from_wall(motion, w, best_q)
+                n = wp.quat_rotate(motion.rot[w], best_n)
+                v_wall = wall_velocity(motion, w, q)
+                w_wall = motion.omega[w]
             arm_i = q - xi
             v_rel = -(vi + wp.cross(wi, arm_i))
-            pwp = wall_params(pw, n_materials, mat_i, walls, w)
+            if moving:
+                v_rel = v_wall + v_rel
+            pwp = pw[mat_i * (n_materials + 1) + walls.material[w] + 1]
             if wp.static(linear_flag):
                 # linear wall contact set, no rolling resistance anywhere: no rolling part
-                f, h, fn_abs = linear_contact_law(pwp, d, n, v_rel, wall_hist[slot], mi, dt)
-                wall_hist[slot] = h
+                f, h, fn_abs = linear_contact_law(pwp, d, n, v_rel, wall_hist[head], mi, dt)
+                wall_hist[head] = h
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f)
             else:
-                f = Vec3(zero, zero, zero)
-                m_roll = Vec3(zero, zero, zero)
-                h = Vec3(zero, zero, zero)
-                hr = Vec3(zero, zero, zero)
+                f = zv
+                m_roll = zv
+                h = zv
+                hr = zv
                 if wp.static(cohesive_flag):
                     if d > zero:  # within the touch distance, not yet overlapping: the attraction alone
-                        f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot],
-                                                              wall_rhist[slot], mi, ri, ii, dt)
-                    f = f - cohesion_attraction(pwp, sphere_contact_area(pwp, s, ri, d, ri), d) * n
+                        f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, w_wall - wi, wall_hist[head],
+                                                              wall_rhist[head], mi, ri, ii, dt)
+                    f = f - cohesion_attraction(pwp, sphere_contact_area(pwp, best_s, ri, d, ri), d) * n
                 else:
-                    f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, -wi, wall_hist[slot], wall_rhist[slot],
-                                                          mi, ri, ii, dt)
-                wall_hist[slot] = h
-                wall_rhist[slot] = hr
+                    f, m_roll, h, hr = sphere_contact_law(pwp, d, n, v_rel, w_wall - wi, wall_hist[head],
+                                                          wall_rhist[head], mi, ri, ii, dt)
+                wall_hist[head] = h
+                wall_rhist[head] = hr
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f) - m_roll
             if wp.static(record_flag):
-                write_record(wall_rec, slot, q, n, d, cap_volume(ri, d), sphere_contact_area(pwp, s, ri, d, ri), f)
+                write_record(wall_rec, head, q, n, d, cap_volume(ri, d), sphere_contact_area(pwp, best_s, ri, d, ri),
+                             f)
+                wall_prim_out[head] = best_p
 
-        if new_mask != mask:
-            wall_mask[i] = new_mask
-        if new_mask != 0:
+        if touched != 0:
             wp.atomic_add(force, i, f_i)
             wp.atomic_add(torque, i, t_i)
 

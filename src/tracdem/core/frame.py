@@ -50,6 +50,7 @@ CONTACT_UNITS = {
     "force_tangential": "N",
     "traction": "Pa",
     "traction_magnitude": "Pa",
+    "triangle": "-",
 }
 
 
@@ -87,6 +88,11 @@ class ContactTable:
     force_tangential: np.ndarray  # (m, 3) N
     traction: np.ndarray  # (m, 3) Pa
     traction_magnitude: np.ndarray  # (m,) Pa
+    triangle: np.ndarray = None  # (m,) int64: a mesh wall contact's triangle (its index in the mesh); else -1
+
+    def __post_init__(self) -> None:
+        if self.triangle is None:
+            self.triangle = np.full(np.asarray(self.i).shape[0], -1, dtype=np.int64)
 
     def __len__(self) -> int:
         return int(self.i.shape[0])
@@ -100,12 +106,12 @@ class ContactTable:
         kw = {}
         for f in fields(cls):
             vec = f.name in ("point", "normal", "force", "force_normal", "force_tangential", "traction")
-            dtype = np.int64 if f.name in ("i", "j") else (np.int8 if f.name == "kind" else np.float64)
+            dtype = np.int64 if f.name in ("i", "j", "triangle") else (np.int8 if f.name == "kind" else np.float64)
             kw[f.name] = np.zeros((0, 3) if vec else (0,), dtype=dtype)
         return cls(**kw)
 
     @classmethod
-    def from_force(cls, *, i, j, kind, point, normal, depth, volume, area, force) -> "ContactTable":
+    def from_force(cls, *, i, j, kind, point, normal, depth, volume, area, force, triangle=None) -> "ContactTable":
         """Build a table from the primary fields; the decomposition and the tractions are derived here."""
         force = np.asarray(force, dtype=np.float64).reshape(-1, 3)
         normal = np.asarray(normal, dtype=np.float64).reshape(-1, 3)
@@ -128,6 +134,7 @@ class ContactTable:
             force_tangential=force - fn,
             traction=traction,
             traction_magnitude=np.linalg.norm(force, axis=1) * inv_a,
+            triangle=None if triangle is None else np.asarray(triangle, dtype=np.int64),
         )
 
 

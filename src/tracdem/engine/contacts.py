@@ -1,11 +1,12 @@
 """The contacts of a run: the neighbour list of particle pairs (with its tangential and rolling histories), the
-per (particle, wall) histories and masks, and the per-contact output records.
+list of (particle, wall primitive) rows with theirs (``tracdem.collide.walls.WallRows``), and the per-contact
+output records.
 
-Wall histories are kept per (particle slot, wall) row: ``wall_hist[i * n_walls + w]``; bit w of
-``wall_mask[i]`` says that the slot holds a history, bit w of ``wall_near[i]`` (made at each list build) that
-wall w is within reach. Records (``ContactRecords``: point, normal, depth, volume, area, force on j) are written
-on record steps only and compacted on the host by ``table``; ``pair_kind``/``wall_kind`` hold the polyhedron
-kernels' contact kinds (``tracdem.core.frame.CONTACT_KINDS``).
+Memory follows the contacts: pair rows and wall rows are CSR lists built with the list, with no rows for a
+particle far from every wall and no limit on walls or triangles. Records (``ContactRecords``: point, normal,
+depth, volume, area, force on j) are written on record steps only and compacted on the host by ``table``;
+``pair_kind``/``wall_kind`` hold the polyhedron kernels' contact kinds (``tracdem.core.frame.CONTACT_KINDS``),
+``wall_prim`` the primitive of each wall contact (a mesh's triangle).
 """
 
 from __future__ import annotations
@@ -15,9 +16,9 @@ import warp as wp
 
 from tracdem.collide.neighbors import NeighborList
 from tracdem.collide.spheres import ContactRecords
+from tracdem.collide.walls import WallRows
 from tracdem.core.frame import ContactTable
 from tracdem.core.types import Real, Vec3
-from tracdem.engine.state import permute
 
 
 def records(n: int, device) -> ContactRecords:
@@ -33,11 +34,7 @@ def records(n: int, device) -> ContactRecords:
 
 
 class Contacts:
-    """The neighbour list, the wall contact histories and the output records (see the module docstring)."""
-
-    #: the per (particle, wall) arrays: name -> (dtype, rows per particle: 1 or n_walls)
-    WALL_ARRAYS = {"wall_hist": (Vec3, "walls"), "wall_rhist": (Vec3, "walls"), "wall_mask": (wp.int32, 1),
-                   "wall_near": (wp.int32, 1)}
+    """The neighbour list, the wall rows and the output records (see the module docstring)."""
 
     def __init__(self, capacity: int, n_walls: int, domain_lo, domain_hi, r_max: float, reach_skin: float, device):
         """``reach_skin``: the list's skin plus the longest touch distance of a law beyond contact (m)."""
@@ -45,44 +42,55 @@ class Contacts:
         self.n_walls = int(n_walls)
         self.device = device
         self.nbr = NeighborList(self.capacity, domain_lo, domain_hi, r_max, reach_skin, device)
-        for name, (dtype, width) in self.WALL_ARRAYS.items():
-            setattr(self, name, wp.zeros(max(1, self.capacity * self._width(width)), dtype=dtype, device=device))
-        n_wall_rows = max(1, self.capacity * self.n_walls)
-        self.wall_rec = records(n_wall_rows, device)
-        self.wall_kind = wp.zeros(n_wall_rows, dtype=wp.int8, device=device)
+        self.walls = WallRows(self.capacity, reach_skin, device)
         self.pair_rec = records(self.nbr.pair_capacity, device)
         self.pair_kind = wp.zeros(self.nbr.pair_capacity, dtype=wp.int8, device=device)
-
-    def _width(self, width) -> int:
-        return self.n_walls if width == "walls" else int(width)
+        self.wall_rec = records(self.walls.row_capacity, device)
+        self.wall_kind = wp.zeros(self.walls.row_capacity, dtype=wp.int8, device=device)
+        self.wall_prim = wp.zeros(self.walls.row_capacity, dtype=wp.int32, device=device)
 
     def fit_records(self) -> None:
-        """Grow the pair records to the list's capacity (after a build that grew it; between steps)."""
+        """Grow the records to the lists' capacities (after a build that grew them; between steps)."""
         if self.pair_rec.flag.shape[0] < self.nbr.pair_capacity:
             self.pair_rec = records(self.nbr.pair_capacity, self.device)
             self.pair_kind = wp.zeros(self.nbr.pair_capacity, dtype=wp.int8, device=self.device)
+        if self.wall_rec.flag.shape[0] < self.walls.row_capacity:
+            self.wall_rec = records(self.walls.row_capacity, self.device)
+            self.wall_kind = wp.zeros(self.walls.row_capacity, dtype=wp.int8, device=self.device)
+            self.wall_prim = wp.zeros(self.walls.row_capacity, dtype=wp.int32, device=self.device)
 
     def reorder(self, src: wp.array) -> None:
-        """Permute the per-particle wall rows with the particles (new slot s takes old slot ``src[s]``); the pair
-        histories follow at the list build that comes next (``NeighborList.build(src=...)``); ``wall_near`` is
-        made anew there."""
-        self.wall_mask = permute(self.wall_mask, src)
-        if self.n_walls:
-            self.wall_hist = permute(self.wall_hist, src, self.n_walls)
-            self.wall_rhist = permute(self.wall_rhist, src, self.n_walls)
+        """Nothing to permute here: the pair and wall histories follow the particles at the list build that comes
+        next (``build(src=...)``)."""
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        out = {name: getattr(self, name).numpy().copy() for name in self.WALL_ARRAYS}
-        out.update(self.nbr.state_arrays())
+        out = dict(self.nbr.state_arrays())
+        out.update(self.walls.state_arrays())
         return out
 
     def load(self, arrays: dict[str, np.ndarray]) -> None:
-        for name, (dtype, _) in self.WALL_ARRAYS.items():
-            setattr(self, name, wp.array(arrays[name], dtype=dtype, device=self.device))
         self.nbr.load_state(arrays)
+        if "wall_start" in arrays:
+            self.walls.load_state(arrays)
         self.fit_records()
 
-    def table(self, slot_id: np.ndarray, kinds: bool) -> ContactTable:
+    def wall_histories(self, slot_id: np.ndarray, prim_patch: np.ndarray) -> dict:
+        """The wall contact histories on the host: {(particle id, patch): (tangential, rolling)}, from each patch's
+        head row (``prim_patch``: the patch of each primitive, ``Model.wallset.prim_patch``)."""
+        rows = self.walls
+        n = rows.rows
+        count = rows.count.numpy()
+        owner = np.repeat(np.arange(self.capacity), count)[:n]
+        prim = rows.prim.numpy()[:n]
+        hist, rhist = rows.hist.numpy()[:n], rows.rhist.numpy()[:n]
+        out = {}
+        for k in range(n):
+            key = (int(slot_id[owner[k]]), int(prim_patch[prim[k]]))
+            if key not in out:
+                out[key] = (hist[k], rhist[k])
+        return out
+
+    def table(self, slot_id: np.ndarray, kinds: bool, prim_wall: np.ndarray, prim_local: np.ndarray) -> ContactTable:
         """The contacts of the last record step in particle ids (``slot_id``: slot -> id), pairs from the smaller
         id to the larger; wall contacts have ``j = -1 - wall``. ``kinds``: the kernel wrote contact kinds (the
         polyhedron kernels); else sphere-sphere (0) and sphere-wall (1)."""
@@ -97,12 +105,18 @@ class Contacts:
             k = np.flatnonzero(flag)
             kind = self.pair_kind.numpy()[k] if kinds else np.zeros(k.size, np.int8)
             parts.append((slot_id[owner[k]], slot_id[nbr.j.numpy()[k]], kind, self.pair_rec, k))
-        if nw:
-            wflag = self.wall_rec.flag.numpy()[: self.capacity * nw].astype(bool)
+        tri = [np.full(parts[0][4].size, -1, np.int64)] if parts else []
+        rows = self.walls
+        if nw and rows.rows:
+            wflag = self.wall_rec.flag.numpy()[: rows.rows].astype(bool)
             k = np.flatnonzero(wflag)
             if k.size:
+                wcount = rows.count.numpy()
+                owner = np.repeat(np.arange(self.capacity), wcount)
+                prim = self.wall_prim.numpy()[k]
                 kind = self.wall_kind.numpy()[k] if kinds else np.ones(k.size, np.int8)
-                parts.append((slot_id[k // nw], -1 - (k % nw).astype(np.int64), kind, self.wall_rec, k))
+                parts.append((slot_id[owner[k]], -1 - prim_wall[prim].astype(np.int64), kind, self.wall_rec, k))
+                tri.append(prim_local[prim].astype(np.int64))
         if not parts:
             return ContactTable.empty()
 
@@ -121,4 +135,4 @@ class Contacts:
             force[swap] *= -1.0
         return ContactTable.from_force(
             i=i, j=j, kind=np.concatenate([p[2] for p in parts]), point=cat("point"), normal=normal,
-            depth=cat("depth"), volume=cat("volume"), area=cat("area"), force=force)
+            depth=cat("depth"), volume=cat("volume"), area=cat("area"), force=force, triangle=np.concatenate(tri))

@@ -20,77 +20,36 @@ import math
 import numpy as np
 import warp as wp
 
-from tracdem.collide.spheres import Walls
-from tracdem.core.types import Quat, Real, Vec3
+from tracdem.core.types import Real, Vec3
 from tracdem.laws.params import params_tables
-from tracdem.scene.model import Plane, Polygon, Scene, polygon_normal
+from tracdem.scene.model import MeshWall, Plane, Polygon, Scene
+from tracdem.walls.primitives import build_walls
 
 #: the per-particle arrays of the model: name -> device dtype
 PARTICLE_ARRAYS = {"radius": Real, "mass": Real, "inv_mass": Real, "inertia": Vec3, "material": wp.int32,
                    "shape": wp.int32, "ref_area": Real}
 
 
-def wall_prisms(scene: Scene, first_shape: int):
-    """The solid prisms of the polygon walls for polyhedra (``tracdem.collide.polyhedra``): for each polygon two
-    right prisms of depth 4 R_max (R_max the largest bounding radius of the scene's shapes; a particle whose centroid
-    lies on one side reaches at most R_max into the other), one behind it (on -normal) and one in front, so that the
-    two-sided polygon is solid on the side away from the particle. A particle pushed so deep that its centroid
-    crosses the polygon's plane meets the other prism and is pushed on through (as a sphere is by a thin plate).
-    Returns the shapes (to append to the ShapeTable from index ``first_shape``) and, per wall, two (shape index,
-    position, quaternion) slots (-1 for planes)."""
-    from tracdem.shapes.polyhedron import ConvexPolyhedron
+def _wall_np(scene: Scene) -> list[np.ndarray]:
+    """Each wall's reference point and normal on the host (a mesh: its first vertex and triangle normal)."""
+    from tracdem.scene.model import polygon_normal
 
-    depth = 4.0 * max(s.bounding_radius for s in scene.shapes)
-    shapes, slots = [], []
-    for w in scene.walls:
-        if isinstance(w, Plane):
-            slots += [(-1, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))] * 2
-            continue
-        v = np.asarray(w.vertices, float)
-        n = polygon_normal(v)
-        for sign in (-1.0, 1.0):
-            prism = ConvexPolyhedron.extruded(v, sign * depth * n)
-            pos, quat = prism.input_pose()
-            slots.append((first_shape + len(shapes), pos, quat))
-            shapes.append(prism)
-    return shapes, slots
-
-
-def wall_arrays(scene: Scene, device, prism_slots=None) -> tuple[Walls, list[np.ndarray]]:
-    """The walls on the device, and their points and normals on the host."""
-    kinds, points, normals, vstart, vcount, verts = [], [], [], [], [], []
-    names = [m.name for m in scene.materials]
-    wall_mat = [-1 if w.material is None else names.index(w.material) for w in scene.walls]
+    points, normals = [], []
     for w in scene.walls:
         if isinstance(w, Plane):
             n = np.asarray(w.normal, float)
-            kinds.append(0)
             points.append(np.asarray(w.point, float))
             normals.append(n / np.linalg.norm(n))
-            vstart.append(len(verts))
-            vcount.append(0)
-        else:
+        elif isinstance(w, Polygon):
             v = np.asarray(w.vertices, float)
-            kinds.append(1)
             points.append(v[0])
             normals.append(polygon_normal(v))
-            vstart.append(len(verts))
-            vcount.append(v.shape[0])
-            verts.extend(v)
-    walls = Walls()
-    walls.count = len(kinds)
-    walls.kind = wp.array(np.asarray(kinds, np.int32), dtype=wp.int32, device=device)
-    walls.point = wp.array(np.asarray(points, float).reshape(-1, 3), dtype=Vec3, device=device)
-    walls.normal = wp.array(np.asarray(normals, float).reshape(-1, 3), dtype=Vec3, device=device)
-    walls.vstart = wp.array(np.asarray(vstart, np.int32), dtype=wp.int32, device=device)
-    walls.vcount = wp.array(np.asarray(vcount, np.int32), dtype=wp.int32, device=device)
-    walls.verts = wp.array(np.asarray(verts, float).reshape(-1, 3), dtype=Vec3, device=device)
-    walls.material = wp.array(np.asarray(wall_mat or [-1], np.int32), dtype=wp.int32, device=device)
-    slots = prism_slots or [(-1, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))] * max(1, 2 * len(kinds))
-    walls.prism_shape = wp.array(np.array([s[0] for s in slots], np.int32), dtype=wp.int32, device=device)
-    walls.prism_pos = wp.array(np.array([s[1] for s in slots], float).reshape(-1, 3), dtype=Vec3, device=device)
-    walls.prism_quat = wp.array(np.array([s[2] for s in slots], float).reshape(-1, 4), dtype=Quat, device=device)
-    return walls, [np.asarray(points, float).reshape(-1, 3), np.asarray(normals, float).reshape(-1, 3)]
+        else:
+            v = w.mesh.vertices[w.mesh.triangles[0]]
+            n = np.cross(v[1] - v[0], v[2] - v[0])
+            points.append(v[0])
+            normals.append(n / np.linalg.norm(n))
+    return [np.asarray(points, float).reshape(-1, 3), np.asarray(normals, float).reshape(-1, 3)]
 
 
 class Model:
@@ -124,7 +83,6 @@ class Model:
         self.polyhedra = sc.has_polyhedra
         #: spheres and polyhedra in one scene: the polyhedron kernel dispatches each pair on its two shapes
         self.mixed = bool(self.polyhedra and sc.has_spheres)
-        prism_slots = None
         self.shape_table = None
         self.small_shapes = False
         if self.polyhedra:
@@ -136,8 +94,11 @@ class Model:
                              * float(sc.inertia_factor))
             # reference area of the energy-conserving law: each polyhedron's largest face area (m^2)
             ref_area[poly] = np.array([float(np.max(s.face_areas())) for s in sc.shapes])[shape[poly]]
-            prisms, prism_slots = wall_prisms(sc, len(sc.shapes))
-            self.shape_table = pack_shapes(list(sc.shapes) + prisms, device=d)
+            # the walls' solid cells (tracdem.walls.primitives), depth 4 R_max: a particle whose centroid lies on
+            # one side reaches at most R_max into the other
+            depth = 4.0 * max(s.bounding_radius for s in sc.shapes)
+            self.wallset, cells = build_walls(sc, d, cell_depth=depth, first_shape=len(sc.shapes))
+            self.shape_table = pack_shapes(list(sc.shapes) + cells, device=d)
             self.small_shapes = bool(np.all(self.shape_table.small.numpy() == 1))  # the smaller scratch suffices
         self.capacity = radius.shape[0]
         self.r_max = float(radius.max())
@@ -146,8 +107,15 @@ class Model:
                      "material": material, "shape": shape, "ref_area": ref_area}
         self.arrange(np.arange(self.capacity))
         self.params = params_tables(sc, d)
-        self.walls, self.wall_np = wall_arrays(sc, d, prism_slots)
+        if not self.polyhedra:
+            self.wallset, _ = build_walls(sc, d)
+        #: the wall primitives (tracdem.collide.walls.Walls) and their motions (tracdem.walls.motion.Motions)
+        self.walls, self.motion = self.wallset.walls, self.wallset.motion
         self.n_walls = len(sc.walls)
+        self.n_prims = self.wallset.n_prims
+        #: some wall moves: its pose is computed each step (move_walls)
+        self.moving_walls = self.wallset.moving
+        self.wall_np = _wall_np(sc)
         self.n_materials = len(sc.materials)
         self.gravity = wp.vec3d(*np.asarray(sc.gravity, float))
         # the kernels' variants, from the parameter tables of the pairs the scene forms
@@ -164,6 +132,14 @@ class Model:
             pts += [np.asarray(inlet.lo, float)[None], np.asarray(inlet.hi, float)[None]]
         for w in sc.walls:
             pts.append(np.asarray(w.point if isinstance(w, Plane) else w.vertices, float).reshape(-1, 3))
+            if w.motion is not None:  # the region a moving wall sweeps is not known here: a margin of its size
+                from tracdem.walls.motion import Rotation
+
+                p = pts[-1]
+                if isinstance(w.motion, Rotation):
+                    c = np.asarray(w.motion.point, float)
+                    r = float(np.max(np.linalg.norm(p - c, axis=1)))
+                    pts.append(np.vstack([c - r, c + r]))
         allp = np.vstack(pts)
         lo, hi = allp.min(axis=0), allp.max(axis=0)
         pad = 2.0 * self.r_max
@@ -178,14 +154,19 @@ class Model:
             setattr(self, name, wp.array(np.ascontiguousarray(self.host[name][slot_id]), dtype=dtype,
                                          device=self.device))
 
-    def wall_polygons(self) -> list[np.ndarray]:
+    def wall_polygons(self, t: float = 0.0) -> list[np.ndarray]:
         """Every wall as a polygon for pictures (infinite planes as squares spanning the domain)."""
         out = []
         c = 0.5 * (self.domain_lo + self.domain_hi)
         size = float(np.max(self.domain_hi - self.domain_lo))
+        from tracdem.walls.motion import transform
+
         for w in self.scene.walls:
             if isinstance(w, Polygon):
-                out.append(np.asarray(w.vertices, float))
+                out.append(transform(np.asarray(w.vertices, float), w.motion, t))
+                continue
+            if isinstance(w, MeshWall):
+                out.extend(transform(w.mesh.vertices, w.motion, t)[w.mesh.triangles])
                 continue
             n = np.asarray(w.normal, float) / np.linalg.norm(w.normal)
             p = c - np.dot(c - np.asarray(w.point, float), n) * n
@@ -193,5 +174,24 @@ class Model:
             a /= np.linalg.norm(a)
             b = np.cross(n, a)
             h = 0.5 * size
-            out.append(np.array([p - h * a - h * b, p + h * a - h * b, p + h * a + h * b, p - h * a + h * b]))
+            sq = np.array([p - h * a - h * b, p + h * a - h * b, p + h * a + h * b, p - h * a + h * b])
+            out.append(transform(sq, w.motion, t))
+        return out
+
+    def wall_meshes(self, t: float = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Every wall at time t as (vertices (n, 3), triangles (m, 3)) for pictures and ParaView: planes as squares
+        spanning the domain, polygons fanned into triangles, meshes as they are."""
+        from tracdem.walls.motion import transform
+
+        out = []
+        polys = iter(self.wall_polygons(t))
+        for w in self.scene.walls:
+            if isinstance(w, MeshWall):
+                out.append((transform(w.mesh.vertices, w.motion, t), np.asarray(w.mesh.triangles, np.int64)))
+                for _ in range(w.mesh.triangles.shape[0]):
+                    next(polys)
+                continue
+            v = next(polys)
+            k = v.shape[0]
+            out.append((v, np.array([[0, a, a + 1] for a in range(1, k - 1)], np.int64)))
         return out

@@ -6,7 +6,8 @@ are one loop each. Arrays are in *slot* order; ``slot_id[s]`` is the particle id
 an array back into id order). Velocities are half-step velocities (leapfrog); ``vel_pred``/``omega_pred`` the
 integrator's predictions at the step's positions, which the contact laws read; ``x_ref`` the positions at the
 last neighbour-list build; ``force``/``torque`` the contact sums, zeroed by the integrator; ``flags`` the
-integrator's status (0: a list rebuild is due, 1: 1 + the slot of a blown-up particle, 2: why).
+integrator's status (0: a list rebuild is due, 1: 1 + the slot of a blown-up particle, 2: why); ``clock`` the
+step count on the device, which the integrator advances and the moving walls read.
 """
 
 from __future__ import annotations
@@ -88,6 +89,8 @@ class State:
                     else wp.array(a, dtype=f.dtype, device=device))
         self.slot_id_np = np.arange(n, dtype=np.int64)
         self.flags = wp.zeros(3, dtype=wp.int32, device=device)
+        #: the step count on the device (the integrator advances it): moving walls take their time from it
+        self.clock = wp.zeros(1, dtype=wp.int64, device=device)
 
     def fields(self, *, reorder: bool | None = None, checkpoint: bool | None = None):
         """The fields, optionally only those that are reordered / checkpointed."""

@@ -1,6 +1,7 @@
 """One step, flowing one way, as the list of its launches:
 
-    (between steps, when due) reorder -> rebuild: neighbour list, walls in reach, record capacity
+    (between steps, when due) reorder -> rebuild: neighbour list, wall rows, record capacity
+    move_walls (moving walls only): each wall's pose at the step's time, an exact function of time
     contact kernels: pair geometry -> contact law -> force and torque sums (spheres: pairs, then walls;
                      polyhedra and mixed scenes: one kernel for pairs and walls, dispatched per pair type)
     integrate_bodies: leapfrog translation and rotation; zeroes the sums; raises the rebuild / blow-up flags
@@ -18,11 +19,12 @@ import numpy as np
 import warp as wp
 
 from tracdem.collide.polyhedra import POLYHEDRON_CONTACTS
-from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS, near_walls
+from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS
 from tracdem.engine.contacts import Contacts
 from tracdem.engine.model import PARTICLE_ARRAYS, Model
 from tracdem.engine.state import State
 from tracdem.integrate.rigid import integrate_bodies
+from tracdem.walls.motion import move_walls
 
 Launch = tuple[object, Callable[[], tuple]]
 
@@ -45,14 +47,15 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
     list, the wall rows and the records."""
     out = {name: getattr(model, name) for name in PARTICLE_ARRAYS}
     out.update({f.name: getattr(state, f.name) for f in state.FIELDS})
-    out.update(flags=state.flags, n_materials=model.n_materials, walls=model.walls, table=model.shape_table,
-               touch=model.params.touch, rolling=int(model.rolling))
+    out.update(flags=state.flags, clock=state.clock, n_materials=model.n_materials, walls=model.walls,
+               motion=model.motion, table=model.shape_table, touch=model.params.touch, rolling=int(model.rolling))
     if contacts is not None:
         nbr, c = contacts.nbr, contacts
+        rows = c.walls
         out.update(pair_start=nbr.start, pair_count=nbr.count, pair_j=nbr.j, pair_hist=nbr.hist,
-                   pair_rhist=nbr.rhist, wall_hist=c.wall_hist, wall_rhist=c.wall_rhist, wall_mask=c.wall_mask,
-                   wall_near=c.wall_near, pair_rec=c.pair_rec, wall_rec=c.wall_rec, pair_kind_out=c.pair_kind,
-                   wall_kind_out=c.wall_kind)
+                   pair_rhist=nbr.rhist, wall_start=rows.start, wall_count=rows.count, wall_prim=rows.prim,
+                   wall_hist=rows.hist, wall_rhist=rows.rhist, pair_rec=c.pair_rec, wall_rec=c.wall_rec,
+                   pair_kind_out=c.pair_kind, wall_kind_out=c.wall_kind, wall_prim_out=c.wall_prim)
     return out
 
 
@@ -82,10 +85,19 @@ def _walls(model: Model, state: State, contacts: Contacts, dt: float, record: bo
     return kernel, bind(kernel, values), []
 
 
+def _move_walls(model: Model, state: State, dt: float):
+    return move_walls, bind(move_walls, dict(arrays(model, state), dt=dt)), [], model.n_walls
+
+
 def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, record: bool) -> list[Launch]:
-    """The contact launches of a step, in order: the contact kernel, and for sphere scenes with walls the
-    sphere-wall kernel (polyhedra and mixed scenes meet the walls in their contact kernel)."""
-    out: list[Launch] = [(("forces", record), lambda: _pairs(model, state, contacts, dt, record))]
+    """The launches of a step before the integrator, in order: the walls' poses (when a wall moves), the contact
+    kernel, and for sphere scenes with walls the sphere-wall kernel (polyhedra and mixed scenes meet the walls
+    in their contact kernel). ``make()`` may return a fourth value, the launch's dimension (default: one thread
+    per particle slot)."""
+    out: list[Launch] = []
+    if model.moving_walls:
+        out.append((("move_walls",), lambda: _move_walls(model, state, dt)))
+    out.append((("forces", record), lambda: _pairs(model, state, contacts, dt, record)))
     if model.n_walls and not model.polyhedra:
         out.append((("walls", record), lambda: _walls(model, state, contacts, dt, record)))
     return out
@@ -122,12 +134,14 @@ def reorder(model: Model, state: State, contacts: Contacts) -> wp.array | None:
     return src_wp
 
 
-def rebuild(model: Model, state: State, contacts: Contacts, reach_skin: float, src: wp.array | None) -> None:
-    """A new neighbour list (the histories carried over, through ``src`` after a reordering), the walls in reach
-    of each particle, and pair records for the list's capacity. Between steps."""
+def rebuild(model: Model, state: State, contacts: Contacts, reach_skin: float, src: wp.array | None,
+            dt: float) -> None:
+    """A new neighbour list and new wall rows (the histories carried over, through ``src`` after a reordering),
+    and records for the lists' capacities. Between steps."""
     wp.copy(state.x_ref, state.pos)
     contacts.nbr.build(state.pos, model.radius, state.active, src)
-    wp.launch(near_walls, dim=state.capacity, inputs=[state.pos, model.radius, state.active, model.walls,
-                                                      reach_skin], outputs=[contacts.wall_near],
-              device=state.device)
+    if model.n_walls:
+        if model.moving_walls:  # the poses at the current step's time
+            wp.launch(move_walls, dim=model.n_walls, inputs=[model.motion, state.clock, dt], device=state.device)
+        contacts.walls.build(state.pos, model.radius, state.active, model.walls, model.motion, src)
     contacts.fit_records()

@@ -50,8 +50,11 @@ def integrate_bodies(
     force: wp.array(dtype=Vec3),
     torque: wp.array(dtype=Vec3),
     flags: wp.array(dtype=wp.int32),
+    clock: wp.array(dtype=wp.int64),
 ):
     i = wp.tid()
+    if i == 0:
+        clock[0] = clock[0] + wp.int64(1)  # the step count on the device (moving walls)
     if active[i] == 0:
         return
     zero = Real(0.0)

@@ -280,9 +280,20 @@ def scene_digest(scene: Any) -> tuple[str, dict[str, Any]]:
             n = n / np.linalg.norm(n)
             walls.append({"type": "plane", "point": [float(x) for x in w.point], "normal": [_near(x) for x in n],
                           "material": w.material})
+        elif hasattr(w, "mesh"):
+            from tracdem.walls.mesh import mesh_fingerprint
+
+            walls.append({"type": "mesh", "mesh": mesh_fingerprint(w.mesh), "two_sided": bool(w.mesh.two_sided),
+                          "material": w.material})
         else:
             walls.append({"type": "polygon", "vertices": np.asarray(w.vertices, dtype=np.float64).tolist(),
                           "material": w.material})
+        m = getattr(w, "motion", None)
+        if m is not None:  # the motion decides the walls' poses at every later step
+            import dataclasses
+
+            walls[-1]["motion"] = {"type": type(m).__name__, **{
+                f.name: np.asarray(getattr(m, f.name), dtype=np.float64).tolist() for f in dataclasses.fields(m)}}
     shapes = []
     for k in order:
         sh = scene.shapes[k]

@@ -109,6 +109,7 @@ CONTACT_SPECS: dict[str, tuple[type, tuple[int, ...], str]] = {
     "force_tangential": (np.float64, (3,), "tangential part of force: force - force_normal"),
     "traction": (np.float64, (3,), "mean traction vector force / area"),
     "traction_magnitude": (np.float64, (), "|force| / area"),
+    "triangle": (np.int64, (), "a mesh wall contact's triangle (its index in the mesh file); -1 otherwise"),
 }
 
 #: per-frame scalars: dtype, unit, fill value, description
@@ -1310,7 +1311,7 @@ class Results:
         a, b = int(self._offsets[k]), int(self._offsets[k + 1])
         with self._guard():
             g = self._file["contacts"]
-            data = {name: g[name][a:b] for name in CONTACT_SPECS}
+            data = {name: g[name][a:b] for name in CONTACT_SPECS if name in g}  # older files: no triangle
         return ContactTable(**data)
 
     def frame(self, k: int) -> Frame:

@@ -608,6 +608,60 @@ _WALL_MATERIAL = ("a material name: the wall's contacts take the parameters of t
                   "[contact.particle_wall]")
 
 
+class LinearMotion(_Section):
+    """``type = "linear"``: translation at a constant velocity (a conveyor, a piston)."""
+
+    type: Literal["linear"] = _f(unit="-", doc="motion kind: \"linear\"")
+    velocity: Vec3 = _f(unit="m/s", doc="velocity of the wall")
+
+    def build(self):
+        from tracdem.walls.motion import Linear
+        return Linear(self.velocity)
+
+
+class RotationMotion(_Section):
+    """``type = "rotation"``: rotation at a constant angular velocity about a fixed axis (a drum)."""
+
+    type: Literal["rotation"] = _f(unit="-", doc="motion kind: \"rotation\"")
+    point: Vec3 = _f(unit="m", doc="a point of the axis")
+    axis: Vec3 = _f(unit="-", doc="direction of the axis (right-handed rotation about it)")
+    omega: float = _f(unit="rad/s", doc="angular velocity (rpm x 2 pi / 60)")
+
+    def build(self):
+        from tracdem.walls.motion import Rotation
+        return Rotation(self.point, self.axis, self.omega)
+
+
+class SinusoidMotion(_Section):
+    """``type = "sinusoid"``: u(t) = amplitude (sin(2 pi frequency t + phase) - sin(phase)) (a vibrating plate)."""
+
+    type: Literal["sinusoid"] = _f(unit="-", doc="motion kind: \"sinusoid\"")
+    amplitude: Vec3 = _f(unit="m", doc="amplitude vector of the displacement")
+    frequency: float = _f(unit="Hz", doc="frequency", gt=0)
+    phase: float = _f(0.0, unit="rad", doc="phase at t = 0")
+
+    def build(self):
+        from tracdem.walls.motion import Sinusoid
+        return Sinusoid(self.amplitude, self.frequency, self.phase)
+
+
+class TableMotion(_Section):
+    """``type = "table"``: displacement linear between the rows of a time table (a gate that opens at t = 1 s)."""
+
+    type: Literal["table"] = _f(unit="-", doc="motion kind: \"table\"")
+    times: list[float] = _f(unit="s", doc="increasing times", min_length=1)
+    displacements: list[Vec3] = _f(unit="m", doc="the displacement at each time (before the first: the first; "
+                                                 "after the last: the last)", min_length=1)
+
+    def build(self):
+        from tracdem.walls.motion import Table
+        return Table(self.times, self.displacements)
+
+
+WallMotion = Annotated[Union[LinearMotion, RotationMotion, SinusoidMotion, TableMotion], Field(discriminator="type")]
+_MOTION_DOC = "prescribed motion ([walls.motion], type linear / rotation / sinusoid / table); default: fixed"
+
+
 class PlaneWall(_Section):
     """``type = "plane"``: an infinite rigid plane; particles live on the side ``normal`` points to."""
 
@@ -616,6 +670,7 @@ class PlaneWall(_Section):
     normal: Vec3 = _f(unit="-", doc="normal pointing into the particles' side (normalised on loading)")
     name: str = _f("", unit="-", doc="label in the results (default walls[k])")
     material: str | None = _f(None, unit="-", doc=_WALL_MATERIAL)
+    motion: WallMotion | None = _f(None, unit="-", doc=_MOTION_DOC + " (a plane cannot rotate)")
 
     @model_validator(mode="after")
     def _nonzero(self) -> "PlaneWall":
@@ -631,6 +686,23 @@ class PolygonWall(_Section):
     vertices: list[Vec3] = _f(unit="m", doc="three or more vertices in order around the polygon", min_length=3)
     name: str = _f("", unit="-", doc="label in the results (default walls[k])")
     material: str | None = _f(None, unit="-", doc=_WALL_MATERIAL)
+    motion: WallMotion | None = _f(None, unit="-", doc=_MOTION_DOC)
+
+
+class MeshWallSection(_Section):
+    """``type = "mesh"``: a triangle mesh from an STL (binary or ASCII) or OBJ file; one-sided (the triangles'
+    normals point to the particles' side) unless ``two_sided``."""
+
+    type: Literal["mesh"] = _f(unit="-", doc="wall kind: \"mesh\"")
+    file: str = _f(unit="-", doc="STL or OBJ file, relative to the scenario file", min_length=1)
+    scale: float = _f(1.0, unit="-", doc="factor from the file's length unit to m (0.001 for mm)", gt=0)
+    rotate: Vec3 = _f([0.0, 0.0, 0.0], unit="deg", doc="rotation about x, then y, then z (after scaling)")
+    translate: Vec3 = _f([0.0, 0.0, 0.0], unit="m", doc="translation (after scaling and rotating)")
+    two_sided: bool = _f(False, unit="-", doc="particles may touch both sides (a thin plate); else the solid lies "
+                                              "behind the normals")
+    name: str = _f("", unit="-", doc="label in the results (default walls[k])")
+    material: str | None = _f(None, unit="-", doc=_WALL_MATERIAL)
+    motion: WallMotion | None = _f(None, unit="-", doc=_MOTION_DOC)
 
 
 class BoxWall(_Section):
@@ -651,7 +723,7 @@ class BoxWall(_Section):
         return self
 
 
-Wall = Annotated[Union[PlaneWall, PolygonWall, BoxWall], Field(discriminator="type")]
+Wall = Annotated[Union[PlaneWall, PolygonWall, BoxWall, MeshWallSection], Field(discriminator="type")]
 
 
 class InletSection(_Section):
@@ -1293,12 +1365,18 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
         rules = [(r"walls\[\d+\]", f"walls[{k}]")] + ([(re.escape(w.name), f"walls[{k}]")]
                                                       if isinstance(w, BoxWall) else [])
         with _scene_fields(rules, fallback=f"walls[{k}]"):
+            motion = w.motion.build() if getattr(w, "motion", None) is not None else None
             if isinstance(w, PlaneWall):
                 n = np.asarray(w.normal, float)
                 scene.add_plane(w.point, (n / np.linalg.norm(n)).tolist(), name=w.name or f"walls[{k}]",
-                                material=w.material)
+                                material=w.material, motion=motion)
             elif isinstance(w, PolygonWall):
-                scene.add_polygon(w.vertices, name=w.name or f"walls[{k}]", material=w.material)
+                scene.add_polygon(w.vertices, name=w.name or f"walls[{k}]", material=w.material, motion=motion)
+            elif isinstance(w, MeshWallSection):
+                f = Path(w.file)
+                scene.add_mesh(f if f.is_absolute() else base / f, scale=w.scale, translate=w.translate,
+                               rotate=w.rotate, two_sided=w.two_sided, name=w.name or f"walls[{k}]",
+                               material=w.material, motion=motion)
             else:
                 scene.add_box(w.lo, w.hi, open_top=w.open_top, up="xyz".index(w.up), name=w.name,
                               material=w.material)

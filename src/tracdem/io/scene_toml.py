@@ -144,6 +144,22 @@ class _Writer:
         return "\n".join(self.lines) + "\n"
 
 
+def _write_motion(w: "_Writer", m) -> None:
+    """The ``[walls.motion]`` table of a wall's motion (``tracdem.walls.motion``)."""
+    from tracdem.walls.motion import MOTIONS
+
+    kind = next(k for k, c in MOTIONS.items() if isinstance(m, c))
+    w.table("walls.motion")
+    w.key("type", kind)
+    for f in dataclasses.fields(m):
+        v = getattr(m, f.name)
+        if isinstance(v, (int, float)):
+            w.key(f.name, float(v))
+        else:
+            a = np.asarray(v, dtype=np.float64)
+            w.key(f.name, _Raw(_rows(a)) if a.ndim == 2 else [float(x) for x in a])
+
+
 class _Raw(str):
     """Already TOML text (a multi-line array)."""
 
@@ -444,6 +460,8 @@ def scene_to_toml(scene, run: Any, *, title: str = "", description: str = "") ->
             w.key("name", str(wall.name))
         if wall.material is not None:
             w.key("material", str(wall.material))
+        if getattr(wall, "motion", None) is not None:
+            _write_motion(w, wall.motion)
 
     for inlet in scene.inlets:
         w.table("inlets", array=True)

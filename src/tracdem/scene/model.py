@@ -13,7 +13,11 @@ Walls
   of the polygon (interior, edge or corner) is closer than the radius; the contact normal then runs along the
   line from that point to the sphere centre. A polyhedron meets the solid right prism over the polygon on the
   side away from its centroid (``tracdem.collide.polyhedra``): its overlap with that prism is the contact.
-Each wall has an id (its index in ``Scene.walls``) that contacts refer to.
+- ``MeshWall(mesh)``: a triangle mesh (``tracdem.walls.mesh``: STL, OBJ or arrays), one-sided (its normals point
+  to the particles' side) unless declared two-sided; see ``tracdem.collide.walls`` for its contacts.
+Each wall may move (``motion``: ``tracdem.walls.motion``: linear, rotation, sinusoid, time table); its pose is an
+exact function of time. Each wall has an id (its index in ``Scene.walls``) that contacts refer to; a mesh wall's
+contacts also name the triangle (its index in the mesh file).
 """
 
 from __future__ import annotations
@@ -212,6 +216,34 @@ def pair_type(kind_a: str, kind_b: str) -> str:
     return f"{a}-{b}"
 
 
+def torque_point(wall) -> np.ndarray:
+    """The point (m) a wall's torque is reported about: its ``torque_point``, else a rotating wall's axis point,
+    else the origin."""
+    if getattr(wall, "torque_point", None) is not None:
+        return np.asarray(wall.torque_point, dtype=np.float64)
+    m = getattr(wall, "motion", None)
+    if m is not None and hasattr(m, "axis"):
+        return np.asarray(m.point, dtype=np.float64)
+    return np.zeros(3)
+
+
+def _check_motion(motion, where: str, *, plane: bool = False) -> None:
+    if motion is None:
+        return
+    from tracdem.walls.motion import MOTIONS, MotionError, Rotation
+
+    if not isinstance(motion, tuple(MOTIONS.values())):
+        raise ScenarioError(f"{where}.motion", f"expected one of {sorted(MOTIONS)} (tracdem.walls.motion), got "
+                                               f"{type(motion).__name__}")
+    try:
+        motion.validate(f"{where}.motion")
+    except MotionError as e:
+        raise ScenarioError(e.field, e.message) from None
+    if plane and isinstance(motion, Rotation):
+        raise ScenarioError(f"{where}.motion", "an infinite plane cannot rotate (it would sweep the whole space); "
+                                               "use a polygon or a mesh wall")
+
+
 @dataclass
 class Plane:
     """Infinite rigid plane through ``point`` (m); ``normal`` points into the particles' side."""
@@ -220,12 +252,36 @@ class Plane:
     normal: Sequence[float]
     name: str = ""
     material: str | None = None
+    motion: Any = None
+    #: the point (m) the wall's torque is taken about (default: a rotating wall's axis point, else the origin)
+    torque_point: Any = None
 
     def validate(self, where: str) -> None:
         _vec3(self.point, f"{where}.point")
         n = _vec3(self.normal, f"{where}.normal")
         if np.linalg.norm(n) == 0.0:
             raise ScenarioError(f"{where}.normal", "must not be zero")
+        _check_motion(self.motion, where, plane=True)
+
+
+@dataclass
+class MeshWall:
+    """A triangle mesh wall (``tracdem.walls.mesh.TriangleMesh``, metres, already scaled and placed); one-sided
+    (the solid lies behind the triangles' normals) unless ``mesh.two_sided``."""
+
+    mesh: Any
+    name: str = ""
+    material: str | None = None
+    motion: Any = None
+    #: the point (m) the wall's torque is taken about (default: a rotating wall's axis point, else the origin)
+    torque_point: Any = None
+
+    @property
+    def vertices(self) -> np.ndarray:
+        return self.mesh.vertices
+
+    def validate(self, where: str) -> None:
+        _check_motion(self.motion, where)
 
 
 @dataclass
@@ -235,8 +291,12 @@ class Polygon:
     vertices: Sequence[Sequence[float]]
     name: str = ""
     material: str | None = None
+    motion: Any = None
+    #: the point (m) the wall's torque is taken about (default: a rotating wall's axis point, else the origin)
+    torque_point: Any = None
 
     def validate(self, where: str) -> None:
+        _check_motion(self.motion, where)
         field = f"{where}.vertices"
         v = np.asarray(self.vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
@@ -367,7 +427,7 @@ class Scene:
     particle_wall: ContactModel | None = None
     #: parameter sets for named material pairs and/or body kinds (``ContactPair``), over the two defaults
     contact_pairs: list = field(default_factory=list)
-    walls: list[Plane | Polygon] = field(default_factory=list)
+    walls: list[Plane | Polygon | MeshWall] = field(default_factory=list)
     inlets: list[Inlet] = field(default_factory=list)
     # initial particles, one row each
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -482,20 +542,44 @@ class Scene:
             self.material_index(material, f"{where}.material")
         return material
 
-    def add_plane(self, point, normal, *, name: str = "", material: str | None = None) -> int:
+    def add_plane(self, point, normal, *, name: str = "", material: str | None = None, motion=None) -> int:
         """An infinite plane; ``material`` (a material name, optional) selects its contact parameters by material
         pair (``set_contact_pair``; with Hertz-Mindlin its E and nu enter E* and G*); without one the wall is
-        rigid and takes ``particle_wall``."""
+        rigid and takes ``particle_wall``. ``motion``: ``tracdem.walls.motion`` (Linear, Sinusoid, Table)."""
         where = f"walls[{len(self.walls)}]"
-        wall = Plane(tuple(point), tuple(normal), name, self._wall_material(material, where))
+        wall = Plane(tuple(point), tuple(normal), name, self._wall_material(material, where), motion)
         wall.validate(where)
         self.walls.append(wall)
         return len(self.walls) - 1
 
-    def add_polygon(self, vertices, *, name: str = "", material: str | None = None) -> int:
-        """A finite convex polygon; ``material`` as for ``add_plane``."""
+    def add_polygon(self, vertices, *, name: str = "", material: str | None = None, motion=None) -> int:
+        """A finite convex polygon; ``material`` and ``motion`` as for ``add_plane`` (polygons may rotate too)."""
         where = f"walls[{len(self.walls)}]"
-        wall = Polygon([tuple(v) for v in vertices], name, self._wall_material(material, where))
+        wall = Polygon([tuple(v) for v in vertices], name, self._wall_material(material, where), motion)
+        wall.validate(where)
+        self.walls.append(wall)
+        return len(self.walls) - 1
+
+    def add_mesh(self, mesh, *, triangles=None, scale: float = 1.0, translate=(0.0, 0.0, 0.0),
+                 rotate=(0.0, 0.0, 0.0), two_sided: bool = False, name: str = "", material: str | None = None,
+                 motion=None) -> int:
+        """A triangle mesh wall from an STL or OBJ file (``mesh`` a path: scaled, rotated (x, y, z angles in
+        degrees) and translated as ``tracdem.walls.mesh.load_mesh``), from arrays (``mesh`` the vertices (n, 3) in
+        metres and ``triangles`` (m, 3) indices), or a ``TriangleMesh``. Normals point to the particles' side
+        (one-sided) unless ``two_sided``. A bad mesh raises ``ScenarioError`` naming the file and the fault."""
+        from tracdem.walls.mesh import MeshError, TriangleMesh, load_mesh, mesh_from_arrays
+
+        where = f"walls[{len(self.walls)}]"
+        try:
+            if isinstance(mesh, TriangleMesh):
+                tm = mesh
+            elif triangles is not None:
+                tm = mesh_from_arrays(mesh, triangles, two_sided=two_sided, name=name or where)
+            else:
+                tm = load_mesh(mesh, scale=scale, translate=translate, rotate=rotate, two_sided=two_sided)
+        except MeshError as e:
+            raise ScenarioError(f"{where}.file", str(e)) from None
+        wall = MeshWall(tm, name, self._wall_material(material, where), motion)
         wall.validate(where)
         self.walls.append(wall)
         return len(self.walls) - 1
