@@ -330,6 +330,7 @@ def run(
     with lock:
         try:
             (out_dir / "scenario.toml").write_text(sc.text, encoding="utf-8")
+            _copy_inputs(sc, out_dir)
         except OSError as e:
             if _out_of_space(e):
                 raise _fail(str(out_dir), "no space left on the device (or in the quota) to write scenario.toml; "
@@ -343,6 +344,28 @@ def run(
                             f"{'' if limit is None else f', stability limit {limit:.4g} s'}, device {device}, "
                             f"until t = {end:g} s -> {out_dir}"))
         _simulate(sim, end, out_dir, sc, vtk=sc.run.vtk and not no_vtk, resume=False)
+
+
+def _copy_inputs(sc: Any, out_dir: Path) -> None:
+    """Copy the files a scenario names by relative paths (mesh walls, shape files) into the results folder at the
+    same relative paths, so that ``tracdem resume`` finds them next to the folder's scenario.toml. Absolute paths
+    need nothing; a path that climbs out of the scenario's folder (``..``) is left, and a resume names it if it
+    has gone."""
+    import shutil
+
+    if sc.path is None or sc.data is None:
+        return
+    base = sc.path.parent
+    names = [w.file for w in sc.data.walls if getattr(w, "file", None)]
+    names += [sh.path for sh in (sc.data.shapes or []) if getattr(sh, "path", None)]
+    for name in names:
+        rel = Path(name)
+        if rel.is_absolute() or ".." in rel.parts:
+            continue
+        src, dst = base / rel, out_dir / rel
+        if src.is_file() and src.resolve() != dst.resolve():
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
 
 
 @app.command()
@@ -514,6 +537,17 @@ def _info_table(res: Any, out_dir: Path, quick: bool) -> Table:
             table.add_row("traction |F|/A range (all frames)",
                           "-" if tmax is None else f"{tmin:.6g} .. {tmax:.6g} Pa")
             table.add_row("kinetic energy (last frame)", f"{float(res.kinetic_energy[-1]):.6g} J")
+            extra = h5["frames/extra"] if "frames/extra" in h5 else {}
+            for k, label in enumerate(walls):
+                if f"wall{k}_force_x" not in extra:
+                    break
+                f_w = [float(extra[f"wall{k}_force_{a}"][n - 1]) for a in "xyz"]
+                t_w = [float(extra[f"wall{k}_torque_{a}"][n - 1]) for a in "xyz"]
+                fy = np.asarray(extra[f"wall{k}_force_y"][:n])
+                table.add_row(f"wall {label}: force, torque (last frame)",
+                              f"F = [{', '.join(f'{x:.4g}' for x in f_w)}] N, T = [{', '.join(f'{x:.4g}' for x in t_w)}] "
+                              f"N m (series: /frames/extra/wall{k}_*; F_y {float(fy.min()):.4g} .. "
+                              f"{float(fy.max()):.4g} N)")
         version = attrs.get("tracdem_version")
         if version is not None:
             table.add_row("tracdem version", str(version))

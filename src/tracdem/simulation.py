@@ -69,6 +69,22 @@ def wall_loads(scene: Scene, contacts) -> tuple[np.ndarray, np.ndarray]:
     return force, torque
 
 
+def wall_load_names(n_walls: int) -> list[str]:
+    """The per-frame scalars of the walls' loads in results.h5 (``/frames/extra``): ``wall{k}_force_{x,y,z}``
+    (N) and ``wall{k}_torque_{x,y,z}`` (N m, about the wall's torque point)."""
+    return [f"wall{k}_{q}_{a}" for k in range(n_walls) for q in ("force", "torque") for a in "xyz"]
+
+
+def wall_load_scalars(scene: Scene, contacts) -> dict[str, float]:
+    force, torque = wall_loads(scene, contacts)
+    out = {}
+    for k in range(len(scene.walls)):
+        for q, v in (("force", force[k]), ("torque", torque[k])):
+            for a, x in zip("xyz", v):
+                out[f"wall{k}_{q}_{a}"] = float(x)
+    return out
+
+
 def _signature(v: Any) -> Any:
     """What a recorded launch depends on: arrays by identity (with their pointer and shape), structs by their
     fields, lists by their items, other values by value. Equal signatures mean the same launch."""
@@ -669,7 +685,8 @@ class Simulation:
                     attrs["scenario_toml"] = scenario_text
                 keep = (self.step_count - (0 if self._forces_done else 1)) if resume else None
                 writer = ResultsWriter(out_dir / "results.h5", capacity=self.capacity, static=static, attrs=attrs,
-                                       resume_after_step=keep, static_units=STATIC_UNITS)
+                                       resume_after_step=keep, static_units=STATIC_UNITS,
+                                       frame_scalars=wall_load_names(len(self.scene.walls)))
                 if vtk:
                     from tracdem.io.vtk import VtkSeriesWriter
 
@@ -714,9 +731,11 @@ class Simulation:
                     self._compute_forces(record)
                     if record:
                         fr = self.frame()
+                        fr.extra.update(wall_load_scalars(self.scene, fr.contacts))
                         writer.write_frame(fr)
                         if vtk_writer is not None:
-                            vtk_writer.write_frame(fr)
+                            vtk_writer.write_frame(fr, moving_walls=self.model.wall_polygons(fr.time)
+                                                   if self.model.moving_walls else None)
                         self._last_frame_time = fr.time
                 if s >= steps_total:
                     if progress is not None:  # the last report comes after the last frame: its contacts counted

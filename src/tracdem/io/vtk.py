@@ -6,7 +6,8 @@ Files under ``out_dir``::
     contacts.pvd                  collection of the contact files
     vtk/particles_NNNNNN.vtu      NNNNNN = output frame index (0, 1, 2, ...)
     vtk/contacts_NNNNNN.vtu
-    vtk/walls.vtu                 wall polygons, written once
+    vtk/walls.vtu                 wall polygons, written once (at t = 0)
+    walls.pvd, vtk/walls_NNNNNN.vtu   scenes with moving walls: the walls in their pose at each frame
     vtk/series.json               index -> (step, time) of the written frames, used to resume a series
 
 Particles, sphere-only scenes (the writer has no ``shapes``): one point (and one ``VTK_VERTEX`` cell) per active
@@ -400,11 +401,20 @@ class VtkSeriesWriter:
         return path
 
     # ------------------------------------------------------------------ frames
-    def write_frame(self, frame: Frame, walls: Sequence[np.ndarray] | None = None) -> None:
-        """Write the particle and contact files of ``frame`` and update both PVD collections."""
+    def write_frame(self, frame: Frame, walls: Sequence[np.ndarray] | None = None,
+                    moving_walls: Sequence[np.ndarray] | None = None) -> None:
+        """Write the particle and contact files of ``frame`` and update the PVD collections; ``moving_walls``
+        (every wall's polygons at the frame's time) adds the frame's ``walls_NNNNNN.vtu`` to ``walls.pvd``."""
         if walls is not None and not self._walls_written:
             self.write_walls(walls)
         index = len(self._entries)
+        if moving_walls is not None:
+            points, conn, offsets, types = _walls_arrays(moving_walls)
+            write_vtu(self.vtk_dir / f"walls_{index:06d}.vtu", points, conn, offsets, types,
+                      cell_data={"polygon": np.arange(len(types), dtype=np.int64)},
+                      field_data={"TimeValue": np.array([frame.time], np.float64),
+                                  "step": np.array([frame.step], np.int64)})
+            self._moving = True
         field = {"TimeValue": np.array([frame.time], np.float64), "step": np.array([frame.step], np.int64)}
         if self._shapes is not None:
             self._write_polyhedra(self.vtk_dir / f"particles_{index:06d}.vtu", frame, field)
@@ -415,7 +425,8 @@ class VtkSeriesWriter:
         self._write_index()
 
     def _write_index(self) -> None:
-        for kind in ("particles", "contacts"):
+        kinds = ("particles", "contacts") + (("walls",) if getattr(self, "_moving", False) else ())
+        for kind in kinds:
             write_pvd(
                 self.out_dir / f"{kind}.pvd",
                 [(e["time"], f"vtk/{kind}_{e['index']:06d}.vtu") for e in self._entries],
