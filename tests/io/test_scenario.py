@@ -811,7 +811,8 @@ def test_reference_documents_every_key():
                            ("## `[[particles]]`", s.ParticlesSection),
                            ("### `lattice = { ... }`", s.LatticeSection),
                            ('### `type = "plane"`', s.PlaneWall), ('### `type = "polygon"`', s.PolygonWall),
-                           ('### `type = "box"`', s.BoxWall), ("## `[[inlets]]`", s.InletSection),
+                           ('### `type = "box"`', s.BoxWall), ('### `type = "mesh"`', s.MeshWallSection),
+                           ("## `[[inlets]]`", s.InletSection),
                            *(("## `[[shapes]]`", m) for m in (s.CubeShape, s.CuboidShape, s.TetrahedronShape,
                                                              s.OctahedronShape, s.PrismShape, s.VerticesShape,
                                                              s.FileShape))):
