@@ -31,6 +31,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/overlap_bench.py
 	$(BIN)/python benchmarks/cubes.py
 	$(BIN)/python benchmarks/analysis_bench.py
+	$(BIN)/python benchmarks/walls.py
 
 bench-peers: $(STAMP)
 	$(BIN)/python benchmarks/run.py --peers

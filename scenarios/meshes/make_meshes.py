@@ -17,6 +17,10 @@ with nothing flipped). The output is deterministic (same bytes on every run); tr
   diameter 150 mm (z = 103.92 mm), then a vertical cylindrical bin of diameter 150 mm and height 100 mm; open
   top and open outlet; 64 segments around (vertices on the circles), 8 rings on the cone and 6 on the bin;
   normals inward (toward the axis).
+* ``hopper-D24.stl``, ``hopper-D36.stl`` (binary STL, millimetres, 1,792 triangles each): the same hopper with
+  outlet diameters 24 mm and 36 mm, the same half-angle (30 degrees), top diameter (150 mm), bin (100 mm high)
+  and tessellation; the cone is 109.12 mm and 98.73 mm high (``hopper.stl``: 103.92 mm), so the bin starts
+  there. For the Beverloo fit of ``docs/make_walls_figures.py`` (``hopper.stl`` is the 30 mm one).
 * ``hopper-fine.stl`` (binary STL, millimetres, 99,840 triangles, 5.0 MB): the same hopper with 256
   segments, 104 rings on the cone and 91 on the bin (for benchmarks).
 * ``chute.obj`` (OBJ, metres, 32 triangles): an inclined chute: a flat floor 0.5 m long and 0.1 m wide
@@ -187,7 +191,7 @@ def box(lx=0.02, ly=0.02, lz=0.04):
 
 
 def main(out_dir=None) -> dict[str, Path]:
-    """Write the five meshes into ``out_dir`` (default: this script's folder); returns name -> path."""
+    """Write the seven meshes into ``out_dir`` (default: this script's folder); returns name -> path."""
     import trimesh
 
     out = Path(out_dir) if out_dir is not None else HERE
@@ -203,6 +207,8 @@ def main(out_dir=None) -> dict[str, Path]:
     written = {
         "drum-lifters.stl": write("drum-lifters.stl", *drum(), "stl"),
         "hopper.stl": write("hopper.stl", *hopper(), "stl"),
+        "hopper-D24.stl": write("hopper-D24.stl", *hopper(outlet_d=24.0), "stl"),
+        "hopper-D36.stl": write("hopper-D36.stl", *hopper(outlet_d=36.0), "stl"),
         "hopper-fine.stl": write("hopper-fine.stl", *hopper(segments=256, cone_rings=104, bin_rings=91), "stl"),
         "chute.obj": write("chute.obj", *chute(), "obj", include_normals=False, include_color=False,
                            include_texture=False, digits=20,

@@ -579,7 +579,7 @@ def _make_meshes():
 
 
 SCALES = {"drum-lifters.stl": 1.0, "hopper.stl": 0.001, "hopper-fine.stl": 0.001, "chute.obj": 1.0,
-          "box-10.stl": 1.0}
+          "box-10.stl": 1.0, "hopper-D24.stl": 0.001, "hopper-D36.stl": 0.001}
 
 
 def _inward_radial(m, sel=None):
@@ -635,6 +635,14 @@ def test_make_meshes_writes_clean_inward_meshes(tmp_path):
         assert abs(r.min() - 0.015) < 1e-8 and abs(r.max() - 0.075) < 1e-8
         assert np.count_nonzero(mesh_topology(h).edge_nbr < 0) == 2 * segs  # open top and outlet
     assert (tmp_path / "hopper-fine.stl").stat().st_size < 6_000_000
+    # the outlet variants: the same half-angle and top, a taller or shorter cone
+    for name, outlet in (("hopper-D24.stl", 0.024), ("hopper-D36.stl", 0.036)):
+        h = meshes[name]
+        assert len(h.triangles) == 1792 and np.all(_inward_radial(h) < 0)
+        r = np.hypot(h.vertices[:, 0], h.vertices[:, 1])
+        assert abs(r.min() - outlet / 2) < 1e-8 and abs(r.max() - 0.075) < 1e-8
+        top_z = (0.075 - outlet / 2) / np.tan(np.radians(30)) + 0.1
+        assert abs(h.vertices[:, 2].max() - top_z) < 1e-7
 
     # chute: three flat patches, the floor inclined 30 degrees down along +x, walls facing the trough
     ch = meshes["chute.obj"]
