@@ -133,7 +133,8 @@ def test_sphere_in_a_concave_crease_feels_two_faces(device):
     np.testing.assert_allclose(np.sort(cm.depth), [d, d], rtol=1e-9)
     np.testing.assert_allclose(cm.force.sum(axis=0), cp.force.sum(axis=0), rtol=1e-9)
     normals = cm.normal[np.argsort(cm.normal[:, 0])]
-    np.testing.assert_allclose(normals, [[-1, 0, 0], [0, -1, 0]], atol=1e-12)
+    tilt = d / (side - d)
+    np.testing.assert_allclose(normals, np.array([[-1, tilt, 0], [tilt, -1, 0]]) / np.hypot(1, tilt), atol=1e-12)
 
 
 def _cube_surface(h: float = 0.05):
@@ -263,3 +264,85 @@ def test_settled_bed_loads_its_mesh_floor_with_its_weight(device):
     assert float(np.abs(sim.by_id("vel")).max()) < 5e-3  # settled (the floor's load is steady to 1e-4)
     assert -f[floor, 1] == pytest.approx(weight, rel=1e-3)
     np.testing.assert_allclose(f[1:, 1], 0.0, atol=1e-9 * weight)  # frictionless sides carry none of it
+
+
+def _box_overlap(lo, hi, cube_lo, cube_hi) -> float:
+    """The volume of the intersection of two axis-aligned boxes."""
+    d = np.clip(np.minimum(hi, cube_hi) - np.maximum(lo, cube_lo), 0.0, None)
+    return float(np.prod(d))
+
+
+def test_cube_on_a_convex_edge_overlaps_the_solid_once(device):
+    """A cube pressed onto the convex edge of a box given as its outside surface (12 triangles): the overlaps
+    with the cells of the two faces partition the overlap with the solid box (no volume counted twice), and
+    each face gives one contact."""
+    from tracdem.shapes.polyhedron import ConvexPolyhedron
+
+    h, side, d = 0.05, 0.01, 4e-4
+    v, tri = _cube_surface(h)
+    model = ContactModel(model="volume", k_n=1e9, restitution=0.5, friction_static=0.3)
+    sc = Scene(gravity=(0.0, 0.0, 0.0))
+    sc.add_material("glass", density=2500.0)
+    sc.particle_particle = sc.particle_wall = model
+    sc.add_mesh(v, triangles=tri)
+    centre = np.array([h + 0.5 * side - d, h + 0.5 * side - 2 * d, 0.013])
+    sc.add_polyhedra(ConvexPolyhedron.cube(side), [centre], material="glass")
+    c = Simulation(sc, dt=2e-6, device=device).frame().contacts
+    ref = _box_overlap(np.full(3, -h), np.full(3, h), centre - 0.5 * side, centre + 0.5 * side)
+    assert len(c) == 2
+    assert float(c.volume.sum()) == pytest.approx(ref, rel=1e-9)
+
+
+def test_cube_in_a_concave_crease_carries_both_contacts(device):
+    """A cube pressed into the 90-degree crease of a floor and a wall (one mesh) gets two contacts, one per face,
+    with the normals of the two faces. Each face's cell ends at the crease (the plane through the edge along the
+    other face), so the corner strip that two half-spaces would both count is counted by neither: each volume is
+    (side - d) d side, where two planes give side d side each; the cut face at the crease tilts each contact's
+    area vector by d side (its area) against the face's (side - d) side."""
+    from tracdem.shapes.polyhedron import ConvexPolyhedron
+
+    side, d = 0.01, 2e-4
+    model = ContactModel(model="volume", k_n=1e9, restitution=0.5, friction_static=0.3)
+    v = np.array([[0, 0, -L], [L, 0, -L], [L, 0, L], [0, 0, L], [0, L, -L], [0, L, L]], float)
+    tri = np.array([[0, 3, 2], [0, 2, 1], [0, 4, 5], [0, 5, 3]])
+    res = []
+    for mesh in (True, False):
+        sc = Scene(gravity=(0.0, 0.0, 0.0))
+        sc.add_material("glass", density=2500.0)
+        sc.particle_particle = sc.particle_wall = model
+        if mesh:
+            sc.add_mesh(v, triangles=tri)
+        else:
+            sc.add_plane((0, 0, 0), (0, 1, 0))
+            sc.add_plane((0, 0, 0), (1, 0, 0))
+        sc.add_polyhedra(ConvexPolyhedron.cube(side), [[0.5 * side - d, 0.5 * side - d, 0.0]], material="glass")
+        res.append(Simulation(sc, dt=2e-6, device=device).frame().contacts)
+    cm, cp = res
+    assert len(cm) == len(cp) == 2
+    np.testing.assert_allclose(cm.volume, (side - d) * d * side, rtol=1e-9)
+    np.testing.assert_allclose(cp.volume, side * d * side, rtol=1e-9)
+    normals = cm.normal[np.argsort(cm.normal[:, 0])]
+    tilt = d / (side - d)
+    np.testing.assert_allclose(normals, np.array([[-1, tilt, 0], [tilt, -1, 0]]) / np.hypot(1, tilt), atol=1e-12)
+
+
+def test_no_cap_on_walls(device):
+    """Sixty polygon walls (the old limit was 32) and a mesh: every sphere lands on its own tile."""
+    model = ContactModel(k_n=1e5, restitution=0.5, friction_static=0.3)
+    sc = Scene()
+    sc.add_material("glass", density=2500.0)
+    sc.particle_particle = sc.particle_wall = model
+    tiles = []
+    for a in range(6):
+        for b in range(10):
+            x0, z0 = 0.03 * a, 0.03 * b
+            tiles.append(sc.add_polygon([[x0, 0, z0], [x0, 0, z0 + 0.03], [x0 + 0.03, 0, z0 + 0.03],
+                                         [x0 + 0.03, 0, z0]]))
+    pos = [[0.03 * a + 0.015, 0.012, 0.03 * b + 0.015] for a in range(6) for b in range(10)]
+    sc.add_spheres(pos, R, material="glass")
+    sim = Simulation(sc, dt=1e-5, device=device)
+    sim.step(20000)  # landed, bounced, at rest
+    c = sim.frame().contacts
+    assert len(c) == 60
+    assert sorted((-1 - c.j).tolist()) == tiles  # each sphere on its own tile
+    assert sim.contacts.walls.rows == 60  # one row each: memory follows the contacts, not particles x walls
