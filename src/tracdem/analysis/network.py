@@ -36,6 +36,7 @@ EDGE_UNITS: dict[str, str] = {
     "j": "-",
     "kind": "-",
     "kind_name": "-",
+    "triangle": "-",
     "force": "N",
     "force_normal": "N",
     "force_tangential": "N",
@@ -145,6 +146,8 @@ class ContactNetwork:
             "j": cj[idx],
             "kind": kind,
             "kind_name": np.array([CONTACT_KINDS.get(int(k), f"kind-{int(k)}") for k in kind], dtype=object),
+            # a mesh wall's triangle (its index in the mesh file), -1 for particle pairs, planes and polygons
+            "triangle": np.asarray(c.triangle, dtype=np.int64)[idx],
         }
         for name in _SCALARS:
             edge_attrs[name] = contact_values(frame, name)[idx]

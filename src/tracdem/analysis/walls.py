@@ -107,8 +107,9 @@ def dynamic_angle_of_repose(positions, radii, axis_point, axis, up, bins: int = 
                             exclude: float = 0.15) -> ReposeFit:
     """The dynamic angle of repose of a bed in a rotating drum (see the module docstring for the method).
 
-    positions (n, 3) m: particle centres; radii: (n,) m or one number (for a polyhedron, its bounding radius
-    overstates the surface by at most the difference from its mean radius); axis_point (3,) m and axis (3,):
+    positions (n, 3) m: particle centres; radii: (n,) m or one number: how far each particle reaches above its
+    centre (and to either side across the drum): the radius of a sphere; for a polyhedron its bounding radius
+    will do, or, closer, the height of its highest vertex above its centre along ``up``; axis_point (3,) m and axis (3,):
     the drum's axis; up (3,): the upward direction (minus gravity), not along the axis; bins: the number of bins
     across the fitted width (at least 2); exclude: the fraction of the bed's width left out at each end
     (0 <= exclude < 0.5). Empty bins are skipped; at least two bins must hold particles.
