@@ -103,16 +103,29 @@ def _hopper_scene(n: int, radius: float):
 
 
 def bench_hopper(n: int, settle: float, steps: int, log=print) -> dict:
+    """The settled state is cached in ``benchmarks/cache/hopper_N.npz`` (positions after ``settle`` s); a cached
+    run starts from it at rest and lets it settle 0.02 s more."""
     from tracdem import Simulation
 
     radius = 0.002
     sc, hop = _hopper_scene(n, radius)
+    cache = HERE / "cache" / f"hopper_{n}.npz"
+    cached = cache.exists()
+    if cached:
+        with np.load(cache) as f:
+            if f["positions"].shape == sc.positions.shape and float(f["settle"]) == settle:
+                sc.positions = np.array(f["positions"])
+            else:
+                cached = False
     t0 = time.perf_counter()
     sim = Simulation(sc, dt=2e-5, skin=0.2 * radius)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    sim.step(int(round(settle / sim.dt)))
+    sim.step(int(round((0.02 if cached else settle) / sim.dt)))
     settle_s = time.perf_counter() - t0
+    if not cached:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(cache, positions=sim.by_id("pos"), settle=settle)
     rms = float(np.sqrt(np.mean(np.sum(sim.by_id("vel") ** 2, axis=1))))
     # whole steps
     builds0 = sim.contacts.nbr.builds
@@ -145,7 +158,7 @@ def bench_hopper(n: int, settle: float, steps: int, log=print) -> dict:
     log(f"hopper, {n} spheres, {out['triangles']:,} triangles: step {step_s * 1e3:.3f} ms, wall kernel "
         f"{wall_kernel_s * 1e3:.3f} ms, broad phase {broad_s * 1e3:.2f} ms x {rebuilds} rebuilds / {steps} steps, "
         f"wall phase {100 * frac:.1f} % of a step ({c.walls.rows:,} wall rows; rms speed {rms:.3g} m/s after "
-        f"{settle} s settling, {settle_s:.0f} s)")
+        f"{settle} s settling{' (cached)' if cached else ''}, {settle_s:.0f} s)")
     return out
 
 

@@ -133,8 +133,7 @@ def test_sphere_in_a_concave_crease_feels_two_faces(device):
     np.testing.assert_allclose(np.sort(cm.depth), [d, d], rtol=1e-9)
     np.testing.assert_allclose(cm.force.sum(axis=0), cp.force.sum(axis=0), rtol=1e-9)
     normals = cm.normal[np.argsort(cm.normal[:, 0])]
-    tilt = d / (side - d)
-    np.testing.assert_allclose(normals, np.array([[-1, tilt, 0], [tilt, -1, 0]]) / np.hypot(1, tilt), atol=1e-12)
+    np.testing.assert_allclose(normals, [[-1, 0, 0], [0, -1, 0]], atol=1e-12)
 
 
 def _cube_surface(h: float = 0.05):

@@ -320,7 +320,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                         pr = wall_prim[k]
                         if walls.patch[pr] != patch:
                             break
-                        q_s, s_s, n_s, counts = sphere_primitive(walls, pr, x)
+                        q_s, s_s, n_s, counts = sphere_primitive(walls, pr, x, ri)
                         if counts == 1 and s_s < best_s and wp.length_sq(n_s) > zero:
                             best_s = s_s
                             best_q = q_s
@@ -377,6 +377,11 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 k += 1
                 nw = walls.normal[pr]
                 off = wp.dot(nw, walls.point[pr] - x)
+                if walls.kind[pr] == 2:
+                    # a triangle's cell lies behind its plane: out of reach when i's centroid is a bounding
+                    # radius in front of it (two-sided: on either side)
+                    if -off >= ri or (walls.two_sided[w] != 0 and off >= ri):
+                        continue
                 v_p = zero
                 c_p = zv
                 s_p = zv

@@ -257,6 +257,9 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
         t_i = zv
         mat_i = material[i]
         touched = int(0)
+        reach_t = ri
+        if wp.static(cohesive_flag):
+            reach_t = ri + touch  # a cohesive law may reach beyond contact
         k = wall_start[i]
         end = k + cnt
         while k < end:
@@ -276,7 +279,7 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
                 p = wall_prim[k]
                 if walls.patch[p] != patch:
                     break
-                q, s, n, counts = sphere_primitive(walls, p, x)
+                q, s, n, counts = sphere_primitive(walls, p, x, reach_t)
                 if counts == 1 and s < best_s and wp.length_sq(n) > zero:
                     best_s = s
                     best_q = q

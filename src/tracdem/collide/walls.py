@@ -160,10 +160,12 @@ def feature_counts(walls: Walls, p: int, x: Vec3, feature: int):
 
 
 @wp.func
-def sphere_primitive(walls: Walls, p: int, x: Vec3):
+def sphere_primitive(walls: Walls, p: int, x: Vec3, reach: Real):
     """Sphere centre x (reference frame) against primitive p: the closest point q, the distance s (signed for
     planes and one-sided faces: negative behind), the unit normal n from the sphere into the wall, and whether
-    the feature counts for its patch (1) or belongs to another patch (0)."""
+    the feature counts for its patch (1) or belongs to another patch (0). A triangle whose plane lies ``reach``
+    or farther from x cannot be touched (the triangle is no nearer than its plane): it returns at once with
+    s = that distance and counts = 0 (most rows of a particle near a fine mesh)."""
     zero = Real(0.0)
     k = walls.kind[p]
     nw = walls.normal[p]
@@ -181,6 +183,11 @@ def sphere_primitive(walls: Walls, p: int, x: Vec3):
         if s > zero:
             n = (q - x) / s
     else:
+        s_plane = wp.dot(x - walls.mverts[walls.tri_vid[3 * p]], nw)
+        if walls.two_sided[walls.wall[p]] != 0:
+            s_plane = wp.abs(s_plane)
+        if s_plane >= reach:
+            return q, s_plane, n, 0
         feature = int(0)
         q, feature = closest_point_triangle(walls, p, x)
         counts = feature_counts(walls, p, x, feature)
@@ -248,7 +255,7 @@ def build_wall_rows(
                     n += 1
         else:
             for p in range(p0, p0 + walls.prim_count[w]):
-                q, s, nn, c = sphere_primitive(walls, p, x)
+                q, s, nn, c = sphere_primitive(walls, p, x, reach)
                 if s < reach:
                     if fill == 1:
                         row_prim[base + n] = p
