@@ -83,6 +83,23 @@ def _fail_scenario(e: ScenarioError) -> typer.Exit:
     return typer.Exit(2)
 
 
+_THREADS_HELP = ("CPU threads the step's kernels are split over (default: the scenario's simulation.threads, "
+                 "else $TRACDEM_THREADS, else the cores this process may use); results do not depend on it")
+
+
+def _check_threads(threads: str | None) -> int | None:
+    """``--threads`` as a positive whole number (None passes)."""
+    if threads is None:
+        return None
+    try:
+        t = int(threads)
+    except ValueError:
+        raise _fail("--threads", f"must be a positive whole number, got {threads!r}") from None
+    if t < 1:
+        raise _fail("--threads", f"must be >= 1, got {threads!r}")
+    return t
+
+
 def _check_device(device: str | None, field: str = "--device") -> str | None:
     """``device`` if it names a Warp device this machine has (None passes); ``field`` names it in errors."""
     if device is None:
@@ -293,6 +310,7 @@ def run(
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace the outputs of an earlier run in the "
                                             "results folder (results.h5, checkpoint.h5, scenario.toml, vtk/, "
                                             "*.pvd, networks/, stats.csv, report.html)")] = False,
+    threads: Annotated[str | None, typer.Option(help=_THREADS_HELP, show_default=False)] = None,
 ) -> None:
     """Run a scenario: results.h5, VTK files and checkpoints in the results folder.
 
@@ -320,7 +338,7 @@ def run(
     try:
         sim = Simulation(sc.scene, dt=sc.run.dt, device=device, force_dt=force_dt or sc.run.force_dt,
                          skin=sc.run.skin, seed=sc.run.seed, output_interval=sc.run.output_interval,
-                         sort_every=sc.run.sort_every)
+                         sort_every=sc.run.sort_every, threads=_check_threads(threads) or sc.run.threads)
     except ScenarioError as e:
         raise _fail_scenario(e) from None
     try:  # the lock is held from here to the end of the run; --overwrite clears only once it is held
@@ -376,6 +394,7 @@ def resume(
                                                 show_default=False)] = None,
     device: Annotated[str | None, typer.Option(help="Warp device: cpu, cuda or cuda:N (default: the scenario's)",
                                                show_default=False)] = None,
+    threads: Annotated[str | None, typer.Option(help=_THREADS_HELP, show_default=False)] = None,
 ) -> None:
     """Continue a run from the last checkpoint in DIR, with the settings of DIR/scenario.toml."""
     from tracdem.io.results import DamagedResultsError, ResultsFolderError, prepare_results_folder
@@ -398,7 +417,7 @@ def resume(
         if not (out_dir / CHECKPOINT_NAME).is_file():
             raise _fail(str(out_dir), f"no {CHECKPOINT_NAME} to resume from")
         try:
-            sim = Simulation.from_checkpoint(out_dir, device=device)
+            sim = Simulation.from_checkpoint(out_dir, device=device, threads=_check_threads(threads))
         except ScenarioError as e:
             raise _fail_scenario(e) from None
         except DamagedResultsError as e:

@@ -38,6 +38,7 @@ from tracdem.core.frame import Frame, ParticleFrame
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.engine import Contacts, Model, State
 from tracdem.engine import step as engine_step
+from tracdem.engine.threads import ThreadPool, balanced_ranges, record_ranges, thread_count
 from tracdem.integrate.timestep import time_step_limits
 from tracdem.scene.model import Scene
 from tracdem.walls.motion import MotionSchedule, move_walls
@@ -178,7 +179,7 @@ class Simulation:
 
     def __init__(self, scene: Scene, *, dt: float | str = "auto", device: str | None = None,
                  force_dt: bool = False, skin: float | None = None, seed: int = 0, max_speed: float = 1000.0,
-                 output_interval: float | None = None, sort_every: int | None = None):
+                 output_interval: float | None = None, sort_every: int | None = None, threads: int | None = None):
         scene.validate()
         self.scene = scene
         self.device = wp.get_device(device or "cpu")
@@ -203,6 +204,13 @@ class Simulation:
             raise TimeStepError("simulation.dt", f"{dt:.4g} s is above the stability limit {limit:.4g} s from the "
                                 f"{why}; use dt = 'auto' ({auto:.4g} s) or force it (--force-dt)")
         self.dt = dt
+        try:
+            #: CPU threads the step's kernels are split over (``tracdem.engine.threads``): results do not depend on it
+            self.threads = thread_count(threads, self.device)
+        except ValueError as e:
+            raise ScenarioError("simulation.threads", str(e)) from None
+        self._pool = ThreadPool(self.threads) if self.threads > 1 else None
+        self._ranges: dict[str, list] = {}
         self.seed = int(seed)
         self.max_speed = float(max_speed)
         self.model = Model(scene, self.device, seed=self.seed)
@@ -286,12 +294,76 @@ class Simulation:
         if self._sort_due():
             src = engine_step.reorder(self.model, self.state, self.contacts)
             self._last_sort_step = self.step_count
-        engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src, self.dt)
+        launcher = None
+        if self._pool is not None:
+            act = self.state.active.numpy()
+            parts = balanced_ranges(act + 0.05, self.threads)
+
+            def launcher(kernel, args):
+                self._pool.launch(kernel, args, parts, self.device)
+
+        engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src, self.dt, launcher)
+        if self._pool is not None:
+            self._make_ranges()
         self._needs_rebuild = False
         # moving walls: the list holds while no wall point has moved half a skin (a bound from the motions' speeds)
         n_valid = self._wall_steps_valid
         self._wall_rebuild_step = None if n_valid is None else self.step_count + n_valid
         self.commands.clear()
+
+    def _make_ranges(self) -> None:
+        """The threads' index ranges of each kind of launch, balanced by work (after a list build)."""
+        act = self.state.active.numpy().astype(np.float64)
+        light = 0.05 * (act == 0)  # an inactive slot returns at once
+        pairs = self.contacts.nbr.count.numpy() * (4.0 if self.model.polyhedra else 1.0)
+        self._ranges = {
+            "pairs": balanced_ranges(act + pairs + light, self.threads),
+            "walls": balanced_ranges(0.2 * act + self.contacts.walls.count.numpy() + light, self.threads),
+            "particles": balanced_ranges(act + light, self.threads),
+        }
+
+    def _split_commands(self, key, make) -> list:
+        """The recorded commands of a split launch, one per thread's range (made anew after each list build)."""
+        ck = (key, "ranges")
+        cmds = self.commands.get(ck)
+        if cmds is None:
+            made = make()
+            kernel, inputs, outputs = made[:3]
+            split = engine_step.split_of(key)
+            if split is None:
+                dim = made[3] if len(made) > 3 else self.capacity
+                cmds = [wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device,
+                                  record_cmd=True)]
+            else:
+                cmds = record_ranges(kernel, inputs, outputs, self._ranges[split], self.device)
+            self.commands[ck] = cmds
+        return cmds
+
+    def _threaded(self, phases: list[list]) -> None:
+        """Run phases of (key, make) launches: in each phase, thread t runs range t of every split launch in
+        order; serial launches run first, on the main thread; a barrier ends each phase."""
+        if not self._ranges:
+            self._make_ranges()
+        for phase in phases:
+            split_cmds = []
+            for key, make in phase:
+                cmds = self._split_commands(key, make)
+                if engine_step.split_of(key) is None:
+                    for c in cmds:
+                        c.launch()
+                else:
+                    split_cmds.append(cmds)
+            if split_cmds:
+                n = max(len(c) for c in split_cmds)
+
+                def job(t, lists=split_cmds):
+                    def run():
+                        for cmds in lists:
+                            if t < len(cmds):
+                                cmds[t].launch()
+                    return run
+
+                self._pool.run([job(t) for t in range(n)])
 
     def _insertion_step(self) -> bool:
         """Inlets are looked at on this step (every millisecond of simulated time)."""
@@ -409,7 +481,19 @@ class Simulation:
 
     def _advance(self) -> None:
         """One whole step without records: by the step graph when nothing has to happen on the host first (no
-        insertion due, no list rebuild), else launch by launch."""
+        insertion due, no list rebuild), else launch by launch; with threads, two phases over the threads'
+        ranges (contacts | gather and integrate)."""
+        if self._pool is not None and not self._forces_done:
+            self._insert_due()
+            if self._needs_rebuild:
+                self._rebuild()
+            launches = self._force_launches(False)
+            contacts = [e for e in launches if e[0][0] != "gather"]
+            gather = [e for e in launches if e[0][0] == "gather"]
+            self._threaded([contacts, gather + [self._integrate_launch()]])
+            self._recorded = False
+            self._after_integrate()
+            return
         if not self.use_step_graph or self._forces_done or self._needs_rebuild or self._insertion_step():
             self._compute_forces(False)
             self._integrate()
@@ -430,13 +514,21 @@ class Simulation:
         self._insert_due()
         if self._needs_rebuild:
             self._rebuild()
-        for key, make in self._force_launches(record):
-            self._launch(key, make)
+        if self._pool is not None:
+            launches = self._force_launches(record)
+            self._threaded([[e for e in launches if e[0][0] != "gather"],
+                            [e for e in launches if e[0][0] == "gather"]])
+        else:
+            for key, make in self._force_launches(record):
+                self._launch(key, make)
         self._forces_done = True
         self._recorded = record
 
     def _integrate(self) -> None:
-        self._launch(*self._integrate_launch())
+        if self._pool is not None:
+            self._threaded([[self._integrate_launch()]])
+        else:
+            self._launch(*self._integrate_launch())
         self._after_integrate()
 
     def _after_integrate(self) -> None:
@@ -586,6 +678,7 @@ class Simulation:
         self.commands.clear()
         self._flags_view = self.state.flags.numpy() if self.device.is_cpu else None
         self.step_count = int(attrs["step"])
+        self._ranges = {}
         self.state.clock = wp.array(np.array([self.step_count], np.int64), dtype=wp.int64, device=self.device)
         self._last_checkpoint_step = self.step_count
         self.dt = float(attrs["dt"])
@@ -596,8 +689,10 @@ class Simulation:
         self._forces_done = False
 
     @classmethod
-    def from_checkpoint(cls, out_dir: Path, *, device: str | None = None) -> "Simulation":
-        """Rebuild the simulation of a results folder (its scenario.toml) and load its checkpoint."""
+    def from_checkpoint(cls, out_dir: Path, *, device: str | None = None,
+                        threads: int | None = None) -> "Simulation":
+        """Rebuild the simulation of a results folder (its scenario.toml) and load its checkpoint (``threads``:
+        any count: the results do not depend on it)."""
         from tracdem.io.checkpoint import check_checkpoint, read_checkpoint
         from tracdem.io.scenario import load_scenario
 
@@ -609,7 +704,8 @@ class Simulation:
         del arrays
         sim = cls(scenario.scene, dt=float(attrs["dt"]), device=device or scenario.run.device, force_dt=True,
                   skin=float(attrs["skin"]), seed=int(attrs["seed"]), max_speed=float(attrs["max_speed"]),
-                  sort_every=int(attrs["sort_every"]) if "sort_every" in attrs else None)
+                  sort_every=int(attrs["sort_every"]) if "sort_every" in attrs else None,
+                  threads=threads if threads is not None else scenario.run.threads)
         sim.load_checkpoint(out_dir / CHECKPOINT_NAME, check=False)
         sim.scenario = scenario
         return sim

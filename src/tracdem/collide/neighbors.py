@@ -100,6 +100,7 @@ def build_pairs(
     pair_j: wp.array(dtype=wp.int32),
     pair_hist: wp.array(dtype=Vec3),
     pair_rhist: wp.array(dtype=Vec3),
+    offset: int,
 ):
     """fill == 0: count the pairs (i, j > i) of each i into pair_count. fill == 1: write them at pair_start[i]
     (capacity was checked on the host) and carry the tangential history over from the old list.
@@ -107,8 +108,8 @@ def build_pairs(
     ``src[i]`` is the slot that particle i held when the old list was built (the identity, except right after
     ``Simulation`` reordered the particles by cell): the old entry of the pair sits in the row of the smaller old
     slot; where the order of the two flipped, its histories (j's tangential displacement relative to i, the
-    rolling torque on j) change sign."""
-    i = wp.tid()
+    rolling torque on j) change sign. Particle i = tid + offset (a thread's range)."""
+    i = wp.tid() + offset
     if particle_cell[i] < 0:
         if fill == 0:
             pair_count[i] = 0
@@ -164,6 +165,41 @@ def build_pairs(
 
 
 @wp.kernel
+def count_incoming(pair_j: wp.array(dtype=wp.int32), n_pairs: int, in_count: wp.array(dtype=wp.int32)):
+    """in_count[j] += 1 for every pair (i, j) of the list (atomics: one launch, never split over threads)."""
+    k = wp.tid()
+    if k < n_pairs:
+        wp.atomic_add(in_count, pair_j[k], 1)
+
+
+@wp.kernel
+def fill_incoming(pair_j: wp.array(dtype=wp.int32), n_pairs: int, in_start: wp.array(dtype=wp.int32),
+                  in_fill: wp.array(dtype=wp.int32), in_slot: wp.array(dtype=wp.int32)):
+    """Each pair's slot k into the incoming list of its second body j (in any order; ``sort_incoming`` orders
+    each list)."""
+    k = wp.tid()
+    if k < n_pairs:
+        j = pair_j[k]
+        in_slot[in_start[j] + wp.atomic_add(in_fill, j, 1)] = k
+
+
+@wp.kernel
+def sort_incoming(in_start: wp.array(dtype=wp.int32), in_count: wp.array(dtype=wp.int32),
+                  in_slot: wp.array(dtype=wp.int32), offset: int):
+    """Each particle's incoming pair slots in increasing order (insertion sort: a handful each): the order in
+    which the gather sums them, the same for any thread count and on any device."""
+    j = wp.tid() + offset
+    a0 = in_start[j]
+    for a in range(a0 + 1, a0 + in_count[j]):
+        v = in_slot[a]
+        b = a - 1
+        while b >= a0 and in_slot[b] > v:
+            in_slot[b + 1] = in_slot[b]
+            b -= 1
+        in_slot[b + 1] = v
+
+
+@wp.kernel
 def total_pairs(pair_start: wp.array(dtype=wp.int32), pair_count: wp.array(dtype=wp.int32), n: int,
                 total: wp.array(dtype=wp.int32)):
     total[0] = pair_start[n - 1] + pair_count[n - 1]
@@ -209,6 +245,12 @@ class NeighborList:
         self.old_hist = wp.zeros(cap, dtype=Vec3, device=device)
         self.rhist = wp.zeros(cap, dtype=Vec3, device=device)
         self.old_rhist = wp.zeros(cap, dtype=Vec3, device=device)
+        # the incoming lists: for each particle j, the slots k of the pairs (i, j) with i < j, in increasing k
+        self.in_start = z(self.n)
+        self.in_count = z(self.n)
+        self.in_fill = z(self.n)
+        self.in_slot = z(cap)
+        self.total_pairs = 0
         self.builds = 0
         self.identity = wp.array(np.arange(self.n, dtype=np.int32), dtype=wp.int32, device=device)
 
@@ -237,7 +279,8 @@ class NeighborList:
     def pair_capacity(self) -> int:
         return int(self.j.shape[0])
 
-    def build(self, pos: wp.array, radius: wp.array, active: wp.array, src: wp.array | None = None) -> int:
+    def build(self, pos: wp.array, radius: wp.array, active: wp.array, src: wp.array | None = None,
+              pair_launch=None, sort_launch=None) -> int:
         """Rebuild from the current positions; returns the number of pairs in the list. ``src``: the old slot of
         each particle when they were reordered since the last build (see ``build_pairs``), else None."""
         d = self.device
@@ -254,8 +297,14 @@ class NeighborList:
         common = [pos, radius, self.particle_cell, self.cell_start, self.cell_count, self.cell_particles,
                   self.lo, inv_h, self.dims, self.skin]
         olds = [self.old_start, self.old_count, self.old_j, self.old_hist, self.old_rhist, src]
-        wp.launch(build_pairs, dim=self.n, inputs=common + [0] + olds,
-                  outputs=[self.start, self.count, self.j, self.hist, self.rhist], device=d)
+        def run_pairs(fill: int) -> None:
+            args = common + [fill] + olds + [self.start, self.count, self.j, self.hist, self.rhist]
+            if pair_launch is None:
+                wp.launch(build_pairs, dim=self.n, inputs=args + [0], device=d)
+            else:
+                pair_launch(build_pairs, args)
+
+        run_pairs(0)
         wp.utils.array_scan(self.count, self.start, inclusive=False)
         wp.launch(total_pairs, dim=1, inputs=[self.start, self.count, self.n], outputs=[self.total], device=d)
         total = int(self.total.numpy()[0])
@@ -264,14 +313,36 @@ class NeighborList:
             self.j = wp.zeros(cap, dtype=wp.int32, device=d)
             self.hist = wp.zeros(cap, dtype=Vec3, device=d)
             self.rhist = wp.zeros(cap, dtype=Vec3, device=d)
-        wp.launch(build_pairs, dim=self.n, inputs=common + [1] + olds,
-                  outputs=[self.start, self.count, self.j, self.hist, self.rhist], device=d)
+        run_pairs(1)
         if self.old_j.shape[0] < self.j.shape[0]:
             self.old_j = wp.zeros(self.j.shape[0], dtype=wp.int32, device=d)
             self.old_hist = wp.zeros(self.j.shape[0], dtype=Vec3, device=d)
             self.old_rhist = wp.zeros(self.j.shape[0], dtype=Vec3, device=d)
+        self.total_pairs = total
+        self.build_incoming(sort_launch)
         self.builds += 1
         return total
+
+    def build_incoming(self, sort_launch=None) -> None:
+        """The incoming lists of the current list (``in_start``/``in_count``/``in_slot``), for the gather of the
+        pairs' force slots; ``sort_launch(kernel, inputs)`` runs the per-particle sort (split over threads by
+        the runner), else one launch."""
+        d = self.device
+        total = int(self.total_pairs)
+        if self.in_slot.shape[0] < self.j.shape[0]:
+            self.in_slot = wp.zeros(self.j.shape[0], dtype=wp.int32, device=d)
+        self.in_count.zero_()
+        self.in_fill.zero_()
+        dim = max(total, 1)
+        wp.launch(count_incoming, dim=dim, inputs=[self.j, total], outputs=[self.in_count], device=d)
+        wp.utils.array_scan(self.in_count, self.in_start, inclusive=False)
+        wp.launch(fill_incoming, dim=dim, inputs=[self.j, total, self.in_start, self.in_fill],
+                  outputs=[self.in_slot], device=d)
+        inputs = [self.in_start, self.in_count, self.in_slot]
+        if sort_launch is None:
+            wp.launch(sort_incoming, dim=self.n, inputs=inputs + [0], device=d)
+        else:
+            sort_launch(sort_incoming, inputs)
 
     # checkpointing: the list is part of the contact state (history), saved and restored exactly
     def state_arrays(self) -> dict[str, np.ndarray]:
@@ -290,3 +361,6 @@ class NeighborList:
         self.old_j = wp.zeros(cap, dtype=wp.int32, device=d)
         self.old_hist = wp.zeros(cap, dtype=Vec3, device=d)
         self.old_rhist = wp.zeros(cap, dtype=Vec3, device=d)
+        start, count = arrays["nbr_start"], arrays["nbr_count"]
+        self.total_pairs = int(start[-1] + count[-1]) if len(start) else 0
+        self.build_incoming()

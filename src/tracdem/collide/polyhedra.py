@@ -136,11 +136,14 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         pair_kind_out: wp.array(dtype=wp.int8),
         wall_kind_out: wp.array(dtype=wp.int8),
         wall_prim_out: wp.array(dtype=wp.int32),
-        # accumulators
-        force: wp.array(dtype=Vec3),
-        torque: wp.array(dtype=Vec3),
+        # the forces' slots: per pair (force and torque on j), per particle (its own row and walls)
+        pair_f: wp.array(dtype=Vec3),
+        pair_t: wp.array(dtype=Vec3),
+        own_f: wp.array(dtype=Vec3),
+        own_t: wp.array(dtype=Vec3),
+        offset: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + offset
         if active[i] == 0:
             return
         vb = wp.zeros(shape=wp.static(n_vec), dtype=Vec3)
@@ -218,6 +221,8 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                             kind = KIND_SPHERE_POLYHEDRON
                             touching = 1
                     if touching == 0:
+                        pair_f[k] = zv
+                        pair_t[k] = zv
                         pair_hist[k] = zv
                         if rolling == 1:
                             pair_rhist[k] = zv
@@ -235,8 +240,8 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                     pair_hist[k] = h
                     if rolling == 1:
                         pair_rhist[k] = hr
-                    wp.atomic_add(force, j, f)
-                    wp.atomic_add(torque, j, wp.cross(arm_j, f) + m_roll)
+                    pair_f[k] = f
+                    pair_t[k] = wp.cross(arm_j, f) + m_roll
                     f_i = f_i - f
                     t_i = t_i - wp.cross(arm_i, f) - m_roll
                     if record == 1:
@@ -255,6 +260,8 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, shape[j], rel, rel_rot, vb, rb, lay)
             area = wp.length(s_b)
             if vol <= zero or area <= zero:
+                pair_f[k] = zv
+                pair_t[k] = zv
                 pair_hist[k] = zv
                 if rolling == 1:
                     pair_rhist[k] = zv
@@ -284,8 +291,8 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 f_arm = f - wp.quat_rotate(qi, w1 * s_b)
                 m_i = wp.quat_rotate(qi, -w1 * g_b)
                 m_j = wp.quat_rotate(qi, w1 * (g_b - wp.cross(rel, s_b)))
-            wp.atomic_add(force, j, f)
-            wp.atomic_add(torque, j, wp.cross(arm_j, f_arm) + m_j + m_roll)
+            pair_f[k] = f
+            pair_t[k] = wp.cross(arm_j, f_arm) + m_j + m_roll
             f_i = f_i - f
             t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
             if record == 1:
@@ -464,8 +471,8 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 wall_kind_out[head] = wp.int8(kind)
                 wall_prim_out[head] = best_p
 
-        wp.atomic_add(force, i, f_i)
-        wp.atomic_add(torque, i, t_i)
+        own_f[i] = f_i
+        own_t[i] = t_i
 
     return polyhedron_contacts
 

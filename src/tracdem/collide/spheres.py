@@ -119,11 +119,14 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         dt: Real,
         pair_rec: ContactRecords,
         touch: Real,
-        # accumulators
-        force: wp.array(dtype=Vec3),
-        torque: wp.array(dtype=Vec3),
+        # the forces' slots: per pair (force and torque on j), per particle (the sums over its own row)
+        pair_f: wp.array(dtype=Vec3),
+        pair_t: wp.array(dtype=Vec3),
+        own_f: wp.array(dtype=Vec3),
+        own_t: wp.array(dtype=Vec3),
+        offset: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + offset
         if active[i] == 0:
             return
         zero = Real(0.0)
@@ -149,6 +152,8 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
             if wp.static(cohesive_flag):
                 reach_t = reach + touch  # a cohesive law may reach beyond contact
             if dist2 >= reach_t * reach_t or dist2 == zero:
+                pair_f[k] = Vec3(zero, zero, zero)
+                pair_t[k] = Vec3(zero, zero, zero)
                 pair_hist[k] = Vec3(zero, zero, zero)
                 if wp.static(rolling_flag):
                     pair_rhist[k] = Vec3(zero, zero, zero)
@@ -169,8 +174,8 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 # one linear contact set, no rolling resistance: no parameter lookup, no rolling part
                 f, h, fn_abs = linear_contact_law(p_same, d, n, v_rel, pair_hist[k], mi * mj / (mi + mj), dt)
                 pair_hist[k] = h
-                wp.atomic_add(force, j, f)
-                wp.atomic_add(torque, j, wp.cross(arm_j, f))
+                pair_f[k] = f
+                pair_t[k] = wp.cross(arm_j, f)
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f)
                 if wp.static(record_flag):
@@ -195,15 +200,15 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 if wp.static(rolling_flag):
                     pair_rhist[k] = hr
                 t_j = wp.cross(arm_j, f) + m_roll
-                wp.atomic_add(force, j, f)
-                wp.atomic_add(torque, j, t_j)
+                pair_f[k] = f
+                pair_t[k] = t_j
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f) - m_roll
                 if wp.static(record_flag):
                     write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
                                  sphere_contact_area(p, h_i, ri, d, r_star), f)
-        wp.atomic_add(force, i, f_i)
-        wp.atomic_add(torque, i, t_i)
+        own_f[i] = f_i
+        own_t[i] = t_i
 
     return sphere_contacts
 
@@ -235,11 +240,12 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
         wall_rec: ContactRecords,
         wall_prim_out: wp.array(dtype=wp.int32),
         touch: Real,
-        # accumulators
-        force: wp.array(dtype=Vec3),
-        torque: wp.array(dtype=Vec3),
+        # the slots of the walls' sums per particle (read by the gather when the particle has wall rows)
+        wall_f: wp.array(dtype=Vec3),
+        wall_t: wp.array(dtype=Vec3),
+        offset: int,
     ):
-        i = wp.tid()
+        i = wp.tid() + offset
         cnt = wall_count[i]
         if cnt == 0:
             return  # no primitive within reach: most particles of a bed
@@ -256,7 +262,6 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
         f_i = zv
         t_i = zv
         mat_i = material[i]
-        touched = int(0)
         reach_t = ri
         if wp.static(cohesive_flag):
             reach_t = ri + touch  # a cohesive law may reach beyond contact
@@ -296,7 +301,6 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
                 wall_hist[head] = zv
                 wall_rhist[head] = zv
                 continue
-            touched = 1
             q = best_q
             n = best_n
             v_wall = zv
@@ -339,9 +343,8 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
                              f)
                 wall_prim_out[head] = best_p
 
-        if touched != 0:
-            wp.atomic_add(force, i, f_i)
-            wp.atomic_add(torque, i, t_i)
+        wall_f[i] = f_i
+        wall_t[i] = t_i
 
     return sphere_wall_contacts
 

@@ -221,11 +221,12 @@ def build_wall_rows(
     row_prim: wp.array(dtype=wp.int32),
     row_hist: wp.array(dtype=Vec3),
     row_rhist: wp.array(dtype=Vec3),
+    offset: int,
 ):
     """fill == 0: count the primitives within r_i + skin of particle i; fill == 1: write them at row_start[i]
     sorted by primitive, each patch's head row taking the histories of the same patch's head in the old list
-    (``src[i]``: i's slot when the old list was built)."""
-    i = wp.tid()
+    (``src[i]``: i's slot when the old list was built). Particle i = tid + offset (a thread's range)."""
+    i = wp.tid() + offset
     if active[i] == 0:
         if fill == 0:
             row_count[i] = 0
@@ -323,7 +324,7 @@ class WallRows:
     def row_capacity(self) -> int:
         return int(self.prim.shape[0])
 
-    def build(self, pos, radius, active, walls: Walls, motion: Motions, src=None) -> int:
+    def build(self, pos, radius, active, walls: Walls, motion: Motions, src=None, launch=None) -> int:
         """Rebuild from the current positions and wall poses; returns the number of rows."""
         d = self.device
         src = self.identity if src is None else src
@@ -340,7 +341,15 @@ class WallRows:
         olds = [self.old_start, self.old_count, self.old_prim, self.old_hist, self.old_rhist, src]
         outs = lambda: [self.start, self.count, self.prim, self.hist, self.rhist]  # noqa: E731
         common = [pos, radius, active, walls, motion, self.skin]
-        wp.launch(build_wall_rows, dim=self.n, inputs=common + [0] + olds, outputs=outs(), device=d)
+
+        def run(fill: int) -> None:
+            args = common + [fill] + olds + outs()
+            if launch is None:
+                wp.launch(build_wall_rows, dim=self.n, inputs=args + [0], device=d)
+            else:
+                launch(build_wall_rows, args)
+
+        run(0)
         wp.utils.array_scan(self.count, self.start, inclusive=False)
         wp.launch(_total_rows, dim=1, inputs=[self.start, self.count, self.n], outputs=[self.total], device=d)
         total = int(self.total.numpy()[0])
@@ -349,7 +358,7 @@ class WallRows:
             self.prim = wp.zeros(cap, dtype=wp.int32, device=d)
             self.hist = wp.zeros(cap, dtype=Vec3, device=d)
             self.rhist = wp.zeros(cap, dtype=Vec3, device=d)
-        wp.launch(build_wall_rows, dim=self.n, inputs=common + [1] + olds, outputs=outs(), device=d)
+        run(1)
         if self.old_prim.shape[0] < self.prim.shape[0]:
             cap = self.prim.shape[0]
             self.old_prim = wp.zeros(cap, dtype=wp.int32, device=d)

@@ -48,12 +48,20 @@ class Contacts:
         self.wall_rec = records(self.walls.row_capacity, device)
         self.wall_kind = wp.zeros(self.walls.row_capacity, dtype=wp.int8, device=device)
         self.wall_prim = wp.zeros(self.walls.row_capacity, dtype=wp.int32, device=device)
+        # the forces' slots (tracdem.collide.gather): per pair, and per particle for its own row and its walls
+        z = lambda n: wp.zeros(max(1, n), dtype=Vec3, device=device)  # noqa: E731
+        self.pair_f, self.pair_t = z(self.nbr.pair_capacity), z(self.nbr.pair_capacity)
+        self.own_f, self.own_t = z(self.capacity), z(self.capacity)
+        self.wall_f, self.wall_t = z(self.capacity), z(self.capacity)
 
     def fit_records(self) -> None:
-        """Grow the records to the lists' capacities (after a build that grew them; between steps)."""
+        """Grow the records and the pairs' force slots to the lists' capacities (after a build that grew them; between steps)."""
         if self.pair_rec.flag.shape[0] < self.nbr.pair_capacity:
             self.pair_rec = records(self.nbr.pair_capacity, self.device)
             self.pair_kind = wp.zeros(self.nbr.pair_capacity, dtype=wp.int8, device=self.device)
+        if self.pair_f.shape[0] < self.nbr.pair_capacity:
+            self.pair_f = wp.zeros(self.nbr.pair_capacity, dtype=Vec3, device=self.device)
+            self.pair_t = wp.zeros(self.nbr.pair_capacity, dtype=Vec3, device=self.device)
         if self.wall_rec.flag.shape[0] < self.walls.row_capacity:
             self.wall_rec = records(self.walls.row_capacity, self.device)
             self.wall_kind = wp.zeros(self.walls.row_capacity, dtype=wp.int8, device=self.device)

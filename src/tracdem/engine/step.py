@@ -2,9 +2,11 @@
 
     (between steps, when due) reorder -> rebuild: neighbour list, wall rows, record capacity
     move_walls (moving walls only): each wall's pose at the step's time, an exact function of time
-    contact kernels: pair geometry -> contact law -> force and torque sums (spheres: pairs, then walls;
+    contact kernels: pair geometry -> contact law -> each pair's force and torque into its own slot, each
+                     particle's sums over its own row (and walls) into its own (spheres: pairs, then walls;
                      polyhedra and mixed scenes: one kernel for pairs and walls, dispatched per pair type)
-    integrate_bodies: leapfrog translation and rotation; zeroes the sums; raises the rebuild / blow-up flags
+    gather_forces:   each particle's force and torque, its slots summed in a fixed order (no atomics)
+    integrate_bodies: leapfrog translation and rotation; raises the rebuild / blow-up flags
 
 ``contact_launches`` and ``integrate_launch`` return ``(key, make)`` entries, ``make()`` giving
 ``(kernel, inputs, outputs)``: the runner records each launch once per array set (``Simulation._command``) and
@@ -18,6 +20,7 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
+from tracdem.collide.gather import gather_forces
 from tracdem.collide.polyhedra import POLYHEDRON_CONTACTS
 from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS
 from tracdem.engine.contacts import Contacts
@@ -27,6 +30,14 @@ from tracdem.integrate.rigid import integrate_bodies
 from tracdem.walls.motion import move_walls
 
 Launch = tuple[object, Callable[[], tuple]]
+
+#: how each launch of a step is split over threads (``tracdem.engine.threads``): by list pairs, by wall rows, by
+#: particles; None: one launch (tiny, or with atomics)
+SPLIT = {"move_walls": None, "forces": "pairs", "walls": "walls", "gather": "particles", "integrate": "particles"}
+
+
+def split_of(key) -> str | None:
+    return SPLIT[key[0] if isinstance(key, tuple) else key]
 
 
 def bind(kernel, values: dict) -> list:
@@ -47,7 +58,7 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
     list, the wall rows and the records."""
     out = {name: getattr(model, name) for name in PARTICLE_ARRAYS}
     out.update({f.name: getattr(state, f.name) for f in state.FIELDS})
-    out.update(flags=state.flags, clock=state.clock, n_materials=model.n_materials, walls=model.walls,
+    out.update(offset=0, flags=state.flags, clock=state.clock, n_materials=model.n_materials, walls=model.walls,
                motion=model.motion, table=model.shape_table, touch=model.params.touch, rolling=int(model.rolling))
     if contacts is not None:
         nbr, c = contacts.nbr, contacts
@@ -55,7 +66,10 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
         out.update(pair_start=nbr.start, pair_count=nbr.count, pair_j=nbr.j, pair_hist=nbr.hist,
                    pair_rhist=nbr.rhist, wall_start=rows.start, wall_count=rows.count, wall_prim=rows.prim,
                    wall_hist=rows.hist, wall_rhist=rows.rhist, pair_rec=c.pair_rec, wall_rec=c.wall_rec,
-                   pair_kind_out=c.pair_kind, wall_kind_out=c.wall_kind, wall_prim_out=c.wall_prim)
+                   pair_kind_out=c.pair_kind, wall_kind_out=c.wall_kind, wall_prim_out=c.wall_prim,
+                   pair_f=c.pair_f, pair_t=c.pair_t, own_f=c.own_f, own_t=c.own_t, wall_f=c.wall_f,
+                   wall_t=c.wall_t, in_start=nbr.in_start, in_count=nbr.in_count, in_slot=nbr.in_slot,
+                   walls_apart=int(bool(model.n_walls) and not model.polyhedra))
     return out
 
 
@@ -100,7 +114,12 @@ def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, 
     out.append((("forces", record), lambda: _pairs(model, state, contacts, dt, record)))
     if model.n_walls and not model.polyhedra:
         out.append((("walls", record), lambda: _walls(model, state, contacts, dt, record)))
+    out.append((("gather",), lambda: _gather(model, state, contacts)))
     return out
+
+
+def _gather(model: Model, state: State, contacts: Contacts):
+    return gather_forces, bind(gather_forces, arrays(model, state, contacts)), []
 
 
 def integrate_launch(model: Model, state: State, dt: float, skin: float, max_speed: float) -> Launch:
@@ -135,13 +154,15 @@ def reorder(model: Model, state: State, contacts: Contacts) -> wp.array | None:
 
 
 def rebuild(model: Model, state: State, contacts: Contacts, reach_skin: float, src: wp.array | None,
-            dt: float) -> None:
+            dt: float, launcher=None) -> None:
     """A new neighbour list and new wall rows (the histories carried over, through ``src`` after a reordering),
-    and records for the lists' capacities. Between steps."""
+    and records for the lists' capacities. Between steps. ``launcher(kernel, args)``: runs a per-particle
+    kernel over the threads' ranges (``tracdem.engine.threads``), else one launch each."""
     wp.copy(state.x_ref, state.pos)
-    contacts.nbr.build(state.pos, model.radius, state.active, src)
+    contacts.nbr.build(state.pos, model.radius, state.active, src, pair_launch=launcher, sort_launch=launcher)
     if model.n_walls:
         if model.moving_walls:  # the poses at the current step's time
             wp.launch(move_walls, dim=model.n_walls, inputs=[model.motion, state.clock, dt], device=state.device)
-        contacts.walls.build(state.pos, model.radius, state.active, model.walls, model.motion, src)
+        contacts.walls.build(state.pos, model.radius, state.active, model.walls, model.motion, src,
+                             launch=launcher)
     contacts.fit_records()

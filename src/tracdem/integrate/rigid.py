@@ -15,7 +15,7 @@ frame (principal axes) and the gyroscopic term:
                                                                       exact for spheres, whose term is zero)
     q_{n+1} = normalize(q_n + dt/2 (omega_{n+1/2}, 0) q_n)            (rotation by |omega| dt to O((omega dt)^3))
 
-The kernel also zeroes the force/torque accumulators for the next step, raises ``flags[0]`` when a particle has
+The kernel reads the forces and torques the gather summed (``tracdem.collide.gather``), raises ``flags[0]`` when a particle has
 moved more than skin/2 since the neighbour list was built, and records in ``flags[1]`` (particle + 1) and
 ``flags[2]`` (1 NaN/inf, 2 speed above max_speed, 3 outside the domain's sanity box) the first sign of a blow-up.
 """
@@ -51,8 +51,9 @@ def integrate_bodies(
     torque: wp.array(dtype=Vec3),
     flags: wp.array(dtype=wp.int32),
     clock: wp.array(dtype=wp.int64),
+    offset: int,
 ):
-    i = wp.tid()
+    i = wp.tid() + offset
     if i == 0:
         clock[0] = clock[0] + wp.int64(1)  # the step count on the device (moving walls)
     if active[i] == 0:
@@ -83,8 +84,6 @@ def integrate_bodies(
     quat[i] = q
     vel_pred[i] = v + Real(0.5) * dt * acc
     omega_pred[i] = w + Real(0.5) * dt * alpha
-    force[i] = Vec3(zero, zero, zero)
-    torque[i] = Vec3(zero, zero, zero)
     if wp.length_sq(x - x_ref[i]) > half_skin * half_skin:
         flags[0] = 1
     speed2 = wp.length_sq(v)

@@ -153,6 +153,9 @@ class SimulationSection(_Section):
     sort_every: int | None = _f(
         None, unit="-", doc="steps between reorderings of the particles in memory by grid cell, at a list rebuild "
                             "(0 = never; default: every 1000 steps from 16,384 particles up)", ge=0)
+    threads: int | None = _f(
+        None, unit="-", doc="CPU threads the step's kernels are split over (default: $TRACDEM_THREADS, else the "
+                            "cores this process may use); results do not depend on it", ge=1)
     gravity: Vec3 = _f([0.0, -9.81, 0.0], unit="m/s^2", doc="gravitational acceleration")
     inertia_factor: float = _f(
         1.0, unit="-", doc="factor on every polyhedron's principal moments (the paper's modified inertia tensor; "
@@ -873,7 +876,8 @@ class RunConfig:
     end_time: s; dt: s or "auto"; force_dt: run above the stability estimate; output_interval: s;
     checkpoint_interval: s, None = every output frame; device: Warp device; vtk: write VTK/PVD too;
     skin: neighbour-list skin in m, None = automatic; seed: base random seed; sort_every: steps between
-    reorderings in memory, None = automatic (``Simulation``).
+    reorderings in memory, None = automatic (``Simulation``); threads: CPU threads, None = the default
+    (``tracdem.engine.threads``).
     """
 
     end_time: float
@@ -886,6 +890,7 @@ class RunConfig:
     skin: float | None = None
     seed: int = 0
     sort_every: int | None = None
+    threads: int | None = None
 
     @property
     def checkpoint_every(self) -> float:
@@ -1395,7 +1400,7 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
         scene.validate()
     run = RunConfig(end_time=s.end_time, dt=s.dt, force_dt=s.force_dt, output_interval=s.output_interval,
                     checkpoint_interval=s.checkpoint_interval, device=s.device, vtk=s.vtk, skin=s.skin,
-                    seed=s.seed, sort_every=s.sort_every)
+                    seed=s.seed, sort_every=s.sort_every, threads=s.threads)
     return scene, run, shapes
 
 

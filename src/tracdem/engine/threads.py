@@ -1,0 +1,117 @@
+"""Every core on the CPU: a step's kernels launched over T disjoint ranges from a pool of threads.
+
+Warp runs a CPU kernel as one serial loop, but its launches are ctypes calls that release the GIL: T launches of
+one kernel over disjoint index ranges, from T Python threads, run in parallel. Each kernel that may be split
+takes an ``offset`` argument (its index is ``wp.tid() + offset``) and writes only rows of its own range (the
+contact kernels write each pair's force to the pair's slot and each particle's sums to its own slots; the
+gather sums them in a fixed order: ``tracdem.collide.gather``), so no two threads write the same memory and the
+results are bitwise the same for any T. Kernels with atomics (the cell binning, the incoming lists' counts, the
+scans) stay single launches.
+
+Ranges are balanced by work: the pair kernel's by list pairs (each particle weighs 1 + its row of the half
+list), the wall kernel's by wall rows, the gather's and the integrator's by particles; they are made at each list
+build (between steps, where the host may read the list's counts). A step is two phases with a barrier each:
+(contact kernels) | (gather, then the integrator, on the same ranges: a particle's gathered force is read by the
+same thread). The main thread takes the first range of each phase itself.
+
+``threads`` comes from ``Simulation(threads=...)``, ``simulation.threads`` in a scenario, ``--threads`` on the
+command line, or the environment variable ``TRACDEM_THREADS``; the default is the number of cores this process
+may use (``os.sched_getaffinity``). T = 1 launches each kernel once (and replays a plain step as one captured
+graph). On CUDA the kernels run once over all indices: the GPU is parallel already.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import warp as wp
+
+#: the environment variable that sets the default thread count
+ENV = "TRACDEM_THREADS"
+
+
+def available_cores() -> int:
+    """The cores this process may run on (``os.sched_getaffinity``; ``os.cpu_count`` where that is missing)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def thread_count(threads: int | str | None, device) -> int:
+    """The thread count to use: ``threads`` if given, else ``$TRACDEM_THREADS``, else the available cores; 1 on
+    CUDA. Raises ValueError for a count that is not a positive integer (the caller names the field)."""
+    if threads is None:
+        env = os.environ.get(ENV)
+        threads = env if env not in (None, "") else available_cores()
+    try:
+        t = int(threads)
+        if isinstance(threads, float) and threads != t:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ValueError(f"must be a positive whole number of threads, got {threads!r}") from None
+    if t < 1:
+        raise ValueError(f"must be >= 1, got {threads!r}")
+    return 1 if not wp.get_device(device).is_cpu else t
+
+
+def balanced_ranges(weights: np.ndarray, parts: int) -> list[tuple[int, int]]:
+    """``parts`` consecutive index ranges [a, b) covering ``len(weights)`` items with about equal total weight
+    each (empty ranges dropped)."""
+    n = int(weights.shape[0])
+    if parts <= 1 or n == 0:
+        return [(0, n)] if n else []
+    cum = np.cumsum(np.asarray(weights, dtype=np.float64))
+    total = float(cum[-1])
+    cuts = [0] + [int(np.searchsorted(cum, total * k / parts, side="left")) + 1 for k in range(1, parts)] + [n]
+    cuts = np.minimum(np.maximum.accumulate(np.asarray(cuts)), n)
+    return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+class ThreadPool:
+    """T - 1 worker threads and the main thread running the ranges of one phase at a time."""
+
+    def __init__(self, threads: int):
+        self.threads = int(threads)
+        self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="tracdem") if self.threads > 1 else None
+
+    def run(self, jobs: list) -> None:
+        """Run ``jobs`` (callables, one per range) in parallel; the main thread runs the first. Returns when all
+        are done (the phase's barrier); an exception in any is raised here."""
+        if not jobs:
+            return
+        if self._pool is None or len(jobs) == 1:
+            for job in jobs:
+                job()
+            return
+        futures = [self._pool.submit(job) for job in jobs[1:]]
+        jobs[0]()
+        for f in futures:
+            f.result()
+
+    def launch(self, kernel, args: list, ranges: list[tuple[int, int]], device) -> None:
+        """One kernel over ``ranges`` (its last argument the offset), now, not recorded (list builds)."""
+        def job(a, b):
+            return lambda: wp.launch(kernel, dim=b - a, inputs=args + [a], device=device)
+
+        self.run([job(a, b) for a, b in ranges])
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False)
+            self._pool = None
+
+
+def record_ranges(kernel, inputs: list, outputs: list, ranges: list[tuple[int, int]], device) -> list:
+    """Recorded commands of ``kernel`` over each range: its ``offset`` argument set to the range's start."""
+    names = [a.label for a in kernel.adj.args]
+    at = names.index("offset")
+    cmds = []
+    for a, b in ranges:
+        args = list(inputs) + list(outputs)
+        args[at] = a
+        cmds.append(wp.launch(kernel, dim=b - a, inputs=args[:len(inputs)], outputs=args[len(inputs):],
+                              device=device, record_cmd=True))
+    return cmds
