@@ -84,7 +84,8 @@ def _hopper_scene(n: int, radius: float):
     sc.add_material("bead", density=2500.0)
     model = ContactModel(k_n=2000.0, restitution=0.3, friction_static=0.5)
     sc.particle_particle = sc.particle_wall = model
-    hop = sc.add_mesh(ROOT / "scenarios" / "meshes" / "hopper-fine.stl", scale=0.001, name="hopper")
+    # 256 facets around: 1.4 degrees between neighbours; the cone-bin junction (30 degrees) stays an edge
+    hop = sc.add_mesh(ROOT / "scenarios" / "meshes" / "hopper-fine.stl", scale=0.001, name="hopper", curvature=2.0)
     sc.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), name="gate")  # the outlet closed
     # a lattice inside the bin and the upper cone (r < R(z) - 2 r), filled bottom up
     pts = []

@@ -345,3 +345,29 @@ def test_no_cap_on_walls(device):
     assert len(c) == 60
     assert sorted((-1 - c.j).tolist()) == tiles  # each sphere on its own tile
     assert sim.contacts.walls.rows == 60  # one row each: memory follows the contacts, not particles x walls
+
+
+@pytest.mark.parametrize("curvature, contacts", [(0.0, 2), (8.0, 1)])
+def test_curvature_makes_a_tessellated_drum_one_surface(device, curvature, contacts):
+    """A sphere pressed onto an edge between two facets of a 48-gon drum (7.5 degrees between facets, a
+    concave crease seen from inside): two contacts when each facet is its own surface (the doubled force of a
+    tessellated curve), one (at a closest point) when ``curvature`` makes the drum one surface."""
+    n, rad, length = 48, 0.1, 0.05
+    a = 2 * np.pi * np.arange(n) / n - 0.5 * np.pi  # a vertex of the polygon straight below the axis
+    ring = np.column_stack([rad * np.cos(a), rad * np.sin(a)])
+    v = np.vstack([np.column_stack([ring, np.zeros(n)]), np.column_stack([ring, np.full(n, length)])])
+    tri = []
+    for k in range(n):
+        k1 = (k + 1) % n
+        tri += [[k, n + k, n + k1], [k, n + k1, k1]]
+    sc = Scene(gravity=(0.0, 0.0, 0.0))
+    sc.add_material("glass", density=2500.0)
+    sc.particle_particle = sc.particle_wall = ContactModel(k_n=1e5, restitution=0.5, friction_static=0.3)
+    sc.add_mesh(v, triangles=np.array(tri), curvature=curvature)
+    d = 1e-4
+    sc.add_spheres([[0.0, -rad + R - d, 0.5 * length]], R, material="glass")
+    c = Simulation(sc, dt=1e-5, device=device).frame().contacts
+    assert len(c) == contacts
+    # inside the drum the facets are nearer than their edge: each facet's contact has depth R - (R - d) cos(pi / n)
+    np.testing.assert_allclose(c.depth, R - (R - d) * np.cos(np.pi / n), rtol=1e-9)
+    np.testing.assert_allclose(np.abs(c.normal[:, 0]), np.sin(np.pi / n), rtol=1e-9)

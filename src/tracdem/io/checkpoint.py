@@ -284,7 +284,7 @@ def scene_digest(scene: Any) -> tuple[str, dict[str, Any]]:
             from tracdem.walls.mesh import mesh_fingerprint
 
             walls.append({"type": "mesh", "mesh": mesh_fingerprint(w.mesh), "two_sided": bool(w.mesh.two_sided),
-                          "material": w.material})
+                          "curvature": float(w.curvature), "material": w.material})
         else:
             walls.append({"type": "polygon", "vertices": np.asarray(w.vertices, dtype=np.float64).tolist(),
                           "material": w.material})

@@ -700,6 +700,9 @@ class MeshWallSection(_Section):
     translate: Vec3 = _f([0.0, 0.0, 0.0], unit="m", doc="translation (after scaling and rotating)")
     two_sided: bool = _f(False, unit="-", doc="particles may touch both sides (a thin plate); else the solid lies "
                                               "behind the normals")
+    curvature: float = _f(0.25, unit="deg", doc="neighbouring triangles bent by less than this are one smooth "
+                                                "surface (one contact per particle), as LIGGGHTS' curvature",
+                          ge=0, lt=90)
     name: str = _f("", unit="-", doc="label in the results (default walls[k])")
     material: str | None = _f(None, unit="-", doc=_WALL_MATERIAL)
     motion: WallMotion | None = _f(None, unit="-", doc=_MOTION_DOC)
@@ -1376,7 +1379,7 @@ def _build(data: ScenarioFile, base: Path) -> tuple[Scene, RunConfig, dict[str, 
                 f = Path(w.file)
                 scene.add_mesh(f if f.is_absolute() else base / f, scale=w.scale, translate=w.translate,
                                rotate=w.rotate, two_sided=w.two_sided, name=w.name or f"walls[{k}]",
-                               material=w.material, motion=motion)
+                               material=w.material, motion=motion, curvature=w.curvature)
             else:
                 scene.add_box(w.lo, w.hi, open_top=w.open_top, up="xyz".index(w.up), name=w.name,
                               material=w.material)

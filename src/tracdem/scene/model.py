@@ -273,6 +273,9 @@ class MeshWall:
     name: str = ""
     material: str | None = None
     motion: Any = None
+    #: degrees: neighbouring triangles whose normals differ by less form one surface (one contact per particle):
+    #: a tessellated curve (a drum, a cone) rather than a crease at every edge (LIGGGHTS' ``curvature``)
+    curvature: float = 0.25
     #: the point (m) the wall's torque is taken about (default: a rotating wall's axis point, else the origin)
     torque_point: Any = None
 
@@ -282,6 +285,10 @@ class MeshWall:
 
     def validate(self, where: str) -> None:
         _check_motion(self.motion, where)
+        c = float(self.curvature)
+        if not (math.isfinite(c) and 0.0 <= c < 90.0):
+            raise ScenarioError(f"{where}.curvature", f"must be an angle in degrees, >= 0 and < 90, got "
+                                                      f"{self.curvature!r}")
 
 
 @dataclass
@@ -562,11 +569,12 @@ class Scene:
 
     def add_mesh(self, mesh, *, triangles=None, scale: float = 1.0, translate=(0.0, 0.0, 0.0),
                  rotate=(0.0, 0.0, 0.0), two_sided: bool = False, name: str = "", material: str | None = None,
-                 motion=None) -> int:
+                 motion=None, curvature: float = 0.25) -> int:
         """A triangle mesh wall from an STL or OBJ file (``mesh`` a path: scaled, rotated (x, y, z angles in
         degrees) and translated as ``tracdem.walls.mesh.load_mesh``), from arrays (``mesh`` the vertices (n, 3) in
         metres and ``triangles`` (m, 3) indices), or a ``TriangleMesh``. Normals point to the particles' side
-        (one-sided) unless ``two_sided``. A bad mesh raises ``ScenarioError`` naming the file and the fault."""
+        (one-sided) unless ``two_sided``. ``curvature`` (degrees): neighbouring triangles bent by less are one
+        surface (``MeshWall.curvature``). A bad mesh raises ``ScenarioError`` naming the file and the fault."""
         from tracdem.walls.mesh import MeshError, TriangleMesh, load_mesh, mesh_from_arrays
 
         where = f"walls[{len(self.walls)}]"
@@ -579,7 +587,7 @@ class Scene:
                 tm = load_mesh(mesh, scale=scale, translate=translate, rotate=rotate, two_sided=two_sided)
         except MeshError as e:
             raise ScenarioError(f"{where}.file", str(e)) from None
-        wall = MeshWall(tm, name, self._wall_material(material, where), motion)
+        wall = MeshWall(tm, name, self._wall_material(material, where), motion, curvature=curvature)
         wall.validate(where)
         self.walls.append(wall)
         return len(self.walls) - 1

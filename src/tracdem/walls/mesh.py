@@ -504,10 +504,12 @@ def _normals(vertices: np.ndarray, tri: np.ndarray):
     return c / norm[:, None], 0.5 * norm
 
 
-def _patches(normal: np.ndarray, partner: np.ndarray, angle_tol: float, two_sided: bool):
+def _patches(normal: np.ndarray, partner: np.ndarray, angle_tol: float, two_sided: bool,
+             curvature: float = 0.0):
     """Region growing in triangle order: each patch starts at its lowest-index triangle (the owner) and
-    takes neighbours (over manifold edges) whose normal is within angle_tol of the owner's. Returns the
-    patch id per triangle (in the input numbering) and the reordering (patch by patch, ascending inside)."""
+    takes neighbours (over manifold edges) whose normal is within angle_tol of the owner's, or within
+    ``curvature`` of the neighbour's that reached them (a curved surface of gentle bends: one patch). Returns
+    the patch id per triangle (in the input numbering) and the reordering (patch by patch, ascending inside)."""
     n = len(normal)
     nl = normal.tolist()
     part = partner.tolist()
@@ -536,7 +538,15 @@ def _patches(normal: np.ndarray, partner: np.ndarray, angle_tol: float, two_side
                 cx, cy, cz = oy * z - oz * y, oz * x - ox * z, ox * y - oy * x
                 if two_sided:
                     d = abs(d)
-                if atan2(sqrt(cx * cx + cy * cy + cz * cz), d) < angle_tol:
+                join = atan2(sqrt(cx * cx + cy * cy + cz * cz), d) < angle_tol
+                if not join and curvature > 0.0:
+                    tx, ty, tz = nl[t]
+                    d = tx * x + ty * y + tz * z
+                    cx, cy, cz = ty * z - tz * y, tz * x - tx * z, tx * y - ty * x
+                    if two_sided:
+                        d = abs(d)
+                    join = atan2(sqrt(cx * cx + cy * cy + cz * cz), d) < curvature
+                if join:
                     patch[u] = pid
                     stack.append(u)
                     members.append(u)
@@ -551,11 +561,13 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(n > 0.0, n, 1.0)
 
 
-def mesh_topology(mesh: TriangleMesh, angle_tol: float = 1e-9) -> MeshTopology:
+def mesh_topology(mesh: TriangleMesh, angle_tol: float = 1e-9, curvature: float = 0.0) -> MeshTopology:
     """The :class:`MeshTopology` of a cleaned mesh. ``angle_tol`` (radians): two triangles are coplanar
     (same patch) when the angle between their normals is below it, compared with the patch's first
-    triangle (so a finely tessellated curved surface does not become one patch). For two-sided meshes the
-    normals are compared up to sign.
+    triangle. ``curvature`` (radians, LIGGGHTS' keyword of that name): neighbours whose normals differ by
+    less also join the patch, so that a finely tessellated curved surface (a drum, a cone) is one surface
+    with one contact per particle rather than a crease at every edge. For two-sided meshes the normals are
+    compared up to sign.
 
     Binary STL coordinates are float32: flat faces that are not axis-aligned are then coplanar only to
     about 1e-7 rad, and a larger ``angle_tol`` (1e-6) is needed to merge them into patches.
@@ -567,7 +579,7 @@ def mesh_topology(mesh: TriangleMesh, angle_tol: float = 1e-9) -> MeshTopology:
     V, two_sided = len(vertices), bool(mesh.two_sided)
     n0, _ = _normals(vertices, tri0)
     _, _, partner0, _ = _half_edges(tri0, V)
-    patch0, order = _patches(n0, partner0, float(angle_tol), two_sided)
+    patch0, order = _patches(n0, partner0, float(angle_tol), two_sided, float(curvature))
 
     tri = tri0[order]
     T = len(tri)
@@ -591,7 +603,13 @@ def mesh_topology(mesh: TriangleMesh, angle_tol: float = 1e-9) -> MeshTopology:
     nt = normal[t_of]
     m_self = _unit(np.cross(nt, pb - pa))
     m = m_self.copy()
-    flat_other = man & (kind == EDGE_FLAT) & ~own
+    # coplanar neighbours hold exact negations (their edge tests then decide bitwise alike); neighbours of a
+    # curved patch keep their own in-plane perpendiculars
+    nu_ = normal[np.maximum(u_of, 0)]
+    coplanar = man & (np.arctan2(np.linalg.norm(np.cross(nt, nu_), axis=1),
+                                 np.abs(np.einsum("ij,ij->i", nt, nu_)) if two_sided else
+                                 np.einsum("ij,ij->i", nt, nu_)) < max(float(angle_tol), 1e-12))
+    flat_other = man & (kind == EDGE_FLAT) & ~own & coplanar
     m[flat_other] = -m_self[partner[flat_other]]
     mn = np.zeros_like(m)
     mn[man] = m[partner[man]]
@@ -668,7 +686,11 @@ def _cell_planes(top: MeshTopology, depth: float):
     m = top.edge_m.reshape(-1, 3)
     anchor = top.edge_anchor.reshape(-1, 3)
     kind = top.edge_kind.reshape(-1)
-    convex = top.edge_convex.reshape(-1) & (kind == EDGE_SHARP)
+    # the bisector plane at convex sharp edges, and at every edge inside a curved patch (convex or concave: the
+    # cells of a gently bent surface then neither overlap nor leave gaps); at coplanar edges it is the
+    # perpendicular plane
+    bent = (kind == EDGE_FLAT) & man & (np.einsum("ij,ij->i", n[t_of], n[np.maximum(nbr, 0)]) < 1.0 - 1e-15)
+    convex = (top.edge_convex.reshape(-1) & (kind == EDGE_SHARP)) | bent
     # consistent: the neighbour runs the edge the other way (always so in one-sided meshes)
     consistent = np.zeros(3 * T, dtype=bool)
     consistent[man] = a[man] == b[partner[man]]

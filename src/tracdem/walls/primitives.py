@@ -112,7 +112,7 @@ def build_walls(scene, device, *, cell_depth: float | None = None, first_shape: 
 
             tm = w.mesh
             # coplanar within 1e-5 rad: binary STL stores float32, whose flat faces are coplanar to about 1e-7 rad
-            topo = mesh_topology(tm, angle_tol=1e-5)
+            topo = mesh_topology(tm, angle_tol=1e-5, curvature=np.radians(float(w.curvature)))
             ws.topologies[wid] = topo
             v0 = len(mverts)
             nt = topo.tri.shape[0]
