@@ -580,7 +580,7 @@ class Simulation:
             check_checkpoint(self.scene, attrs, arrays=arrays, source=Path(path))
         self.state.load(arrays)
         self.model.arrange(self.state.slot_id_np)
-        self.contacts.load(arrays)
+        self.contacts.load(arrays, self.model.walls)
         last = int(attrs.get("last_sort_step", -1))
         self._last_sort_step = None if last < 0 else last
         self.commands.clear()

@@ -32,7 +32,7 @@ from __future__ import annotations
 import warp as wp
 
 from tracdem.collide.geometry import cap_volume, lens_volume
-from tracdem.collide.walls import Walls, sphere_primitive
+from tracdem.collide.walls import Walls, closest_point_triangle, sphere_primitive
 from tracdem.core.types import Real, Vec3
 from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.laws.params import ContactParams
@@ -229,6 +229,8 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
         wall_start: wp.array(dtype=wp.int32),
         wall_count: wp.array(dtype=wp.int32),
         wall_prim: wp.array(dtype=wp.int32),
+        wall_patch: wp.array(dtype=wp.int32),
+        wall_plane: wp.array(dtype=wp.vec4d),
         wall_hist: wp.array(dtype=Vec3),
         wall_rhist: wp.array(dtype=Vec3),
         dt: Real,
@@ -265,7 +267,7 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
         while k < end:
             # one patch: its consecutive rows; the contact at its closest point whose feature counts
             head = k
-            patch = walls.patch[wall_prim[k]]
+            patch = wall_patch[k]
             w = walls.wall[wall_prim[k]]
             moving = motion.kind[w] != 0
             x = xi
@@ -275,19 +277,65 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
             best_q = x
             best_n = zv
             best_p = int(-1)
-            while k < end:
-                p = wall_prim[k]
-                if walls.patch[p] != patch:
-                    break
-                q, s, n, counts = sphere_primitive(walls, p, x, reach_t)
-                if counts == 1 and s < best_s and wp.length_sq(n) > zero:
-                    best_s = s
-                    best_q = q
-                    best_n = n
-                    best_p = p
-                if wp.static(record_flag):
-                    wall_rec.flag[k] = 0
-                k += 1
+            k0 = k
+            # a patch of triangles: first the rows' plane distances alone (stored in the row, read in order).
+            # If a triangle of the smallest has its closest point inside (the face region), that point is the
+            # patch's closest: every other row's distance is at least its plane distance. Else (an edge, a
+            # vertex) every row is examined.
+            done = int(0)
+            if walls.kind[wall_prim[k]] == 2:
+                two = walls.two_sided[w]
+                s_min = Real(1.0e300)
+                while k < end:
+                    if wall_patch[k] != patch:
+                        break
+                    pl = wall_plane[k]  # the rows' planes, in order: no triangle data read yet
+                    sp = x[0] * pl[0] + x[1] * pl[1] + x[2] * pl[2] - pl[3]
+                    if two != 0:
+                        sp = wp.abs(sp)
+                    if sp < s_min:
+                        s_min = sp
+                    if wp.static(record_flag):
+                        wall_rec.flag[k] = 0
+                    k += 1
+                if s_min >= reach_t:
+                    done = 1  # no triangle of the patch within reach
+                else:
+                    # the triangles whose planes tie with the nearest (a flat part of the patch, to the rounding
+                    # of float32 STL coordinates: 1e-6 r): the first whose face region holds x is the contact
+                    tie = s_min + Real(1.0e-6) * ri
+                    for kk in range(k0, k):
+                        pl = wall_plane[kk]
+                        sp = x[0] * pl[0] + x[1] * pl[1] + x[2] * pl[2] - pl[3]
+                        if two != 0:
+                            sp = wp.abs(sp)
+                        if sp <= tie:
+                            pt = wall_prim[kk]
+                            q, feature = closest_point_triangle(walls, pt, x)
+                            if feature == 0:
+                                done = 1
+                                best_s = sp
+                                best_q = q
+                                best_p = pt
+                                best_n = -walls.normal[pt]
+                                if two != 0 and wp.dot(x - q, walls.normal[pt]) < zero:
+                                    best_n = walls.normal[pt]
+                                break
+            if done == 0:
+                k = k0
+                while k < end:
+                    if wall_patch[k] != patch:
+                        break
+                    p = wall_prim[k]
+                    q, s, n, counts = sphere_primitive(walls, p, x, reach_t)
+                    if counts == 1 and s < best_s and wp.length_sq(n) > zero:
+                        best_s = s
+                        best_q = q
+                        best_n = n
+                        best_p = p
+                    if wp.static(record_flag):
+                        wall_rec.flag[k] = 0
+                    k += 1
             d = ri - best_s
             d_t = d
             if wp.static(cohesive_flag):

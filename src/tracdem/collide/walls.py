@@ -78,6 +78,7 @@ class Walls:
     # corner k to k + 1): the anchor (the endpoint of lower vertex id), the inward perpendicular m, the
     # neighbour's m', and kind | own << 2
     tri_vid: wp.array(dtype=wp.int32)
+    tri_verts: wp.array(dtype=Vec3)  # the corners themselves (copies of mverts, 3 per primitive: one read each)
     edge_anchor: wp.array(dtype=Vec3)
     edge_m: wp.array(dtype=Vec3)
     edge_mn: wp.array(dtype=Vec3)
@@ -101,12 +102,9 @@ def closest_point_triangle(walls: Walls, p: int, x: Vec3):
     """The closest point q of triangle primitive p to x (reference frame) and its feature: 0 face, 1 + k edge k
     (corner k to k + 1), 4 + k vertex k. The vertex and edge tests use ``dot(x - v, w - v)`` and the edge's
     stored anchor and perpendicular, so two triangles sharing a feature decide it bitwise alike."""
-    i0 = walls.tri_vid[3 * p]
-    i1 = walls.tri_vid[3 * p + 1]
-    i2 = walls.tri_vid[3 * p + 2]
-    a = walls.mverts[i0]
-    b = walls.mverts[i1]
-    c = walls.mverts[i2]
+    a = walls.tri_verts[3 * p]
+    b = walls.tri_verts[3 * p + 1]
+    c = walls.tri_verts[3 * p + 2]
     e_ab = wp.dot(x - a, b - a)
     e_ac = wp.dot(x - a, c - a)
     if e_ab <= Real(0.0) and e_ac <= Real(0.0):
@@ -221,6 +219,8 @@ def build_wall_rows(
     row_prim: wp.array(dtype=wp.int32),
     row_hist: wp.array(dtype=Vec3),
     row_rhist: wp.array(dtype=Vec3),
+    row_patch: wp.array(dtype=wp.int32),
+    row_plane: wp.array(dtype=wp.vec4d),
 ):
     """fill == 0: count the primitives within r_i + skin of particle i; fill == 1: write them at row_start[i]
     sorted by primitive, each patch's head row taking the histories of the same patch's head in the old list
@@ -271,14 +271,18 @@ def build_wall_rows(
             row_prim[b + 1] = row_prim[b]
             b -= 1
         row_prim[b + 1] = v
-    # histories: per patch, on its head row
+    # histories: per patch, on its head row; each row's patch and plane (n, n . point), read in order by the
+    # contact kernel before any triangle's own data (those are scattered in memory)
     zv = Vec3(Real(0.0), Real(0.0), Real(0.0))
     oi = src[i]
     o0 = old_start[oi]
     o1 = o0 + old_count[oi]
     prev = int(-1)
     for a in range(base, base + n):
-        patch = walls.patch[row_prim[a]]
+        pa = row_prim[a]
+        patch = walls.patch[pa]
+        row_patch[a] = patch
+        row_plane[a] = primitive_plane(walls, pa)
         h = zv
         hr = zv
         if patch != prev:
@@ -290,6 +294,25 @@ def build_wall_rows(
         row_hist[a] = h
         row_rhist[a] = hr
         prev = patch
+
+
+@wp.func
+def primitive_plane(walls: Walls, p: int):
+    """The plane (n, n . point) of primitive p."""
+    nw = walls.normal[p]
+    anchor = walls.point[p]
+    if walls.kind[p] == 2:
+        anchor = walls.mverts[walls.tri_vid[3 * p]]
+    return wp.vec4d(nw[0], nw[1], nw[2], wp.dot(nw, anchor))
+
+
+@wp.kernel
+def row_planes(walls: Walls, row_prim: wp.array(dtype=wp.int32), row_patch: wp.array(dtype=wp.int32),
+               row_plane: wp.array(dtype=wp.vec4d)):
+    """Each row's patch and plane from its primitive (after a checkpoint is loaded)."""
+    a = wp.tid()
+    row_patch[a] = walls.patch[row_prim[a]]
+    row_plane[a] = primitive_plane(walls, row_prim[a])
 
 
 @wp.kernel
@@ -315,6 +338,8 @@ class WallRows:
         self.prim, self.old_prim = z(cap), z(cap)
         self.hist, self.old_hist = z(cap, Vec3), z(cap, Vec3)
         self.rhist, self.old_rhist = z(cap, Vec3), z(cap, Vec3)
+        self.patch = z(cap)
+        self.plane = z(cap, wp.vec4d)
         self.total = z(1)
         self.rows = 0
         self.identity = wp.array(np.arange(self.n, dtype=np.int32), dtype=wp.int32, device=device)
@@ -338,7 +363,7 @@ class WallRows:
             self.rows = 0
             return 0
         olds = [self.old_start, self.old_count, self.old_prim, self.old_hist, self.old_rhist, src]
-        outs = lambda: [self.start, self.count, self.prim, self.hist, self.rhist]  # noqa: E731
+        outs = lambda: [self.start, self.count, self.prim, self.hist, self.rhist, self.patch, self.plane]  # noqa
         common = [pos, radius, active, walls, motion, self.skin]
         wp.launch(build_wall_rows, dim=self.n, inputs=common + [0] + olds, outputs=outs(), device=d)
         wp.utils.array_scan(self.count, self.start, inclusive=False)
@@ -349,6 +374,8 @@ class WallRows:
             self.prim = wp.zeros(cap, dtype=wp.int32, device=d)
             self.hist = wp.zeros(cap, dtype=Vec3, device=d)
             self.rhist = wp.zeros(cap, dtype=Vec3, device=d)
+            self.patch = wp.zeros(cap, dtype=wp.int32, device=d)
+            self.plane = wp.zeros(cap, dtype=wp.vec4d, device=d)
         wp.launch(build_wall_rows, dim=self.n, inputs=common + [1] + olds, outputs=outs(), device=d)
         if self.old_prim.shape[0] < self.prim.shape[0]:
             cap = self.prim.shape[0]
@@ -363,7 +390,7 @@ class WallRows:
                 "wall_prim": self.prim.numpy().copy(), "wall_hist": self.hist.numpy().copy(),
                 "wall_rhist": self.rhist.numpy().copy()}
 
-    def load_state(self, arrays: dict[str, np.ndarray]) -> None:
+    def load_state(self, arrays: dict[str, np.ndarray], walls: Walls | None = None) -> None:
         d = self.device
         self.start = wp.array(arrays["wall_start"], dtype=wp.int32, device=d)
         self.count = wp.array(arrays["wall_count"], dtype=wp.int32, device=d)
@@ -376,3 +403,7 @@ class WallRows:
         self.old_rhist = wp.zeros(cap, dtype=Vec3, device=d)
         n = int(self.count.numpy().sum())
         self.rows = n
+        self.patch = wp.zeros(cap, dtype=wp.int32, device=d)
+        self.plane = wp.zeros(cap, dtype=wp.vec4d, device=d)
+        if walls is not None and n:
+            wp.launch(row_planes, dim=n, inputs=[walls, self.prim], outputs=[self.patch, self.plane], device=d)

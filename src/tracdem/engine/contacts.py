@@ -68,10 +68,11 @@ class Contacts:
         out.update(self.walls.state_arrays())
         return out
 
-    def load(self, arrays: dict[str, np.ndarray]) -> None:
+    def load(self, arrays: dict[str, np.ndarray], walls=None) -> None:
+        """The lists and histories of a checkpoint (``walls``: the model's, for the rows' derived planes)."""
         self.nbr.load_state(arrays)
         if "wall_start" in arrays:
-            self.walls.load_state(arrays)
+            self.walls.load_state(arrays, walls)
         self.fit_records()
 
     def wall_histories(self, slot_id: np.ndarray, prim_patch: np.ndarray) -> dict:

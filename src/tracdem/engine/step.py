@@ -54,6 +54,7 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
         rows = c.walls
         out.update(pair_start=nbr.start, pair_count=nbr.count, pair_j=nbr.j, pair_hist=nbr.hist,
                    pair_rhist=nbr.rhist, wall_start=rows.start, wall_count=rows.count, wall_prim=rows.prim,
+                   wall_patch=rows.patch, wall_plane=rows.plane,
                    wall_hist=rows.hist, wall_rhist=rows.rhist, pair_rec=c.pair_rec, wall_rec=c.wall_rec,
                    pair_kind_out=c.pair_kind, wall_kind_out=c.wall_kind, wall_prim_out=c.wall_prim)
     return out
