@@ -109,10 +109,12 @@ def dynamic_angle_of_repose(positions, radii, axis_point, axis, up, bins: int = 
 
     positions (n, 3) m: particle centres; radii: (n,) m or one number: how far each particle reaches above its
     centre (and to either side across the drum): the radius of a sphere; for a polyhedron its bounding radius
-    will do, or, closer, the height of its highest vertex above its centre along ``up``; axis_point (3,) m and axis (3,):
-    the drum's axis; up (3,): the upward direction (minus gravity), not along the axis; bins: the number of bins
-    across the fitted width (at least 2); exclude: the fraction of the bed's width left out at each end
-    (0 <= exclude < 0.5). Empty bins are skipped; at least two bins must hold particles.
+    will do, or, closer, the height of its highest vertex above its centre along ``up``; axis_point (3,) m and
+    axis (3,): the drum's axis; up (3,): the upward direction (minus gravity), not along the axis; bins: the
+    number of bins across the fitted width (at least 2); exclude: the fraction of the bed's width left out at
+    each end (0 <= exclude < 0.5). Empty bins are skipped; at least two bins must hold particles. Pass only the
+    bed's particles (for instance those touching something) to leave out particles in flight, which would set
+    the top of their bins.
 
     Returns a :class:`ReposeFit`: ``.angle`` in degrees, ``.line`` (2, 3) m for drawing.
     """

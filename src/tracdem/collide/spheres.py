@@ -32,7 +32,7 @@ from __future__ import annotations
 import warp as wp
 
 from tracdem.collide.geometry import cap_volume, lens_volume
-from tracdem.collide.walls import Walls, closest_point_triangle, sphere_primitive
+from tracdem.collide.walls import Walls, in_face, sphere_primitive
 from tracdem.core.types import Real, Vec3
 from tracdem.laws.cohesion import cohesion_attraction
 from tracdem.laws.params import ContactParams
@@ -311,15 +311,16 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
                             sp = wp.abs(sp)
                         if sp <= tie:
                             pt = wall_prim[kk]
-                            q, feature = closest_point_triangle(walls, pt, x)
-                            if feature == 0:
+                            if in_face(walls, pt, x) == 1:
                                 done = 1
+                                nt = Vec3(pl[0], pl[1], pl[2])
+                                sd = x[0] * pl[0] + x[1] * pl[1] + x[2] * pl[2] - pl[3]
                                 best_s = sp
-                                best_q = q
+                                best_q = x - sd * nt
                                 best_p = pt
-                                best_n = -walls.normal[pt]
-                                if two != 0 and wp.dot(x - q, walls.normal[pt]) < zero:
-                                    best_n = walls.normal[pt]
+                                best_n = -nt
+                                if two != 0 and sd < zero:
+                                    best_n = nt
                                 break
             if done == 0:
                 k = k0

@@ -131,6 +131,18 @@ def closest_point_triangle(walls: Walls, p: int, x: Vec3):
 
 
 @wp.func
+def in_face(walls: Walls, p: int, x: Vec3):
+    """Whether x lies over the inside of triangle p (its face region: the three edge tests of
+    ``closest_point_triangle``, with the edges' stored anchors and perpendiculars)."""
+    inside = int(1)
+    for e in range(3 * p, 3 * p + 3):
+        if wp.dot(x - walls.edge_anchor[e], walls.edge_m[e]) <= Real(0.0):
+            inside = 0
+            break
+    return inside
+
+
+@wp.func
 def feature_counts(walls: Walls, p: int, x: Vec3, feature: int):
     """Whether the contact of x with feature ``feature`` of triangle p counts for p's patch (module docstring)."""
     if feature == 0:
