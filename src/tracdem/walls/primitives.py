@@ -112,7 +112,7 @@ def build_walls(scene, device, *, cell_depth: float | None = None, first_shape: 
 
             tm = w.mesh
             # coplanar within 1e-5 rad: binary STL stores float32, whose flat faces are coplanar to about 1e-7 rad
-            topo = mesh_topology(tm, angle_tol=1e-5)
+            topo = mesh_topology(tm, angle_tol=1e-5, curvature=np.radians(float(w.curvature)))
             ws.topologies[wid] = topo
             v0 = len(mverts)
             nt = topo.tri.shape[0]
@@ -196,6 +196,8 @@ def build_walls(scene, device, *, cell_depth: float | None = None, first_shape: 
     W.point, W.normal = vec(point), vec(normal)
     W.vstart, W.vcount, W.verts = ints(vstart), ints(vcount), vec(verts)
     W.tri_vid = ints(tri_vid)
+    mv = np.asarray(mverts, float).reshape(-1, 3)
+    W.tri_verts = vec(mv[np.asarray(tri_vid, np.int64)] if len(mverts) else [])
     W.edge_anchor, W.edge_m, W.edge_mn = vec(e_anchor), vec(e_m), vec(e_mn)
     W.edge_info = ints(e_info)
     W.mverts = vec(mverts)
