@@ -8,6 +8,11 @@ import os
 import pytest
 import warp as wp
 
+# one CPU thread unless a test asks for more (tests/engine/test_threads.py runs 1, 2, 3 and 5 and checks the
+# results are the same bits): the suite's small scenes gain nothing from threads, and tests of the one-thread
+# path (recorded commands, the step graph) see it
+os.environ.setdefault("TRACDEM_THREADS", "1")
+
 wp.config.log_level = getattr(wp, "LOG_WARNING", 30)
 wp.init()
 
