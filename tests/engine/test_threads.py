@@ -142,3 +142,16 @@ def test_balanced_ranges_cover_every_index_once():
     two = balanced_ranges(w, 2)
     sums = [w[a:b].sum() for a, b in two]
     assert max(sums) <= 0.5 * w.sum() + w.max()
+
+
+def test_sweeps_share_the_cores_between_workers_and_threads():
+    from tracdem.sweep.dispatch import split_cores
+
+    assert split_cores(4, cores=2) == (2, 1)  # as many workers as cores when there are enough variants
+    assert split_cores(1, cores=8) == (1, 8)  # one variant: every core its threads
+    assert split_cores(3, cores=8) == (3, 2)  # 3 x 2 <= 8
+    assert split_cores(10, workers=2, cores=8) == (2, 4)
+    assert split_cores(10, threads=4, cores=8) == (2, 4)
+    for n in range(1, 12):
+        w, t = split_cores(n, cores=8)
+        assert w * t <= 8 and w >= 1 and t >= 1

@@ -127,6 +127,9 @@ def sweep_command(
         min=0, help="times a run whose worker was lost is submitted again")] = 2,
     retry_failed: Annotated[bool, typer.Option(
         "--retry-failed", help="run the variants that failed before again (default: keep their failure)")] = False,
+    threads: Annotated[Optional[int], typer.Option(
+        "--threads", min=1, help="CPU threads of each run (default: the cores shared out between the workers, "
+                                 "workers x threads <= cores)", show_default=False)] = None,
 ) -> None:
     """Run every variant of a parameter sweep on Dask (local worker processes, or an existing cluster).
 
@@ -173,8 +176,15 @@ def sweep_command(
 
     try:
         with _Display(console, "sweep") as display:
+            def on_split(w: int, t: int) -> None:
+                from tracdem.engine.threads import available_cores
+
+                console.print(f"{w} worker{'s' if w != 1 else ''} x {t} thread{'s' if t != 1 else ''} on "
+                              f"{available_cores()} cores")
+
             result = run_sweep(sw, out_dir, scheduler=scheduler, workers=workers, device=device, retries=retries,
-                               retry_failed=retry_failed, progress=display, on_cluster=on_cluster)
+                               retry_failed=retry_failed, progress=display, on_cluster=on_cluster,
+                               threads=threads, on_split=on_split)
     except ScenarioError as e:
         raise _fail_problems(e) from None
     except KeyboardInterrupt:

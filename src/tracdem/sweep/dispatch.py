@@ -225,6 +225,20 @@ def default_workers(device: str | None = None) -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def split_cores(n_variants: int, workers: int | None = None, threads: int | None = None,
+                cores: int | None = None) -> tuple[int, int]:
+    """Workers and threads per worker for a local cluster: workers x threads <= cores. By default as many
+    workers as variants (at most one per core), and the cores left over shared out as threads."""
+    from tracdem.engine.threads import available_cores
+
+    cores = cores or available_cores()
+    if workers is None:
+        workers = max(1, min(cores // (threads or 1), max(1, n_variants)))
+    if threads is None:
+        threads = max(1, cores // workers)
+    return int(workers), int(threads)
+
+
 def connect(*, scheduler: str | None = None, workers: int | None = None, device: str | None = None):
     """A Dask client and the cluster it made (None if it joined an existing one): ``scheduler`` is an address
     or a scheduler file; without one, a LocalCluster of ``workers`` single-threaded worker processes."""
@@ -261,6 +275,8 @@ def run_sweep(
     progress: Callable[[SweepProgress], None] | None = None,
     poll_interval: float = 0.5,
     on_cluster: Callable[[Any], None] | None = None,
+    threads: int | None = None,
+    on_split: Callable[[int, int], None] | None = None,
 ) -> SweepResult:
     """Run every variant of ``sweep`` (a ``Sweep`` or a sweep file) that is not done, into ``out_dir``
     (default ``out/<sweep stem>``), and write the summary.
@@ -271,7 +287,9 @@ def run_sweep(
     whose worker was lost is submitted again after the scheduler gives up on it (``KilledWorker``); also passed
     to Dask for errors outside the run. ``progress`` is called about every ``poll_interval`` s;
     ``on_cluster(client)`` once the cluster is up. Raises ``SweepError`` for an invalid sweep or out_dir;
-    a ``KeyboardInterrupt`` stops the local cluster, and the next call resumes.
+    a ``KeyboardInterrupt`` stops the local cluster, and the next call resumes. ``threads``: CPU threads of
+    each run; on a local cluster workers x threads stay within the cores (``split_cores``), and
+    ``on_split(workers, threads)`` is told the split.
     """
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
@@ -294,6 +312,10 @@ def run_sweep(
             return SweepResult(out_dir, write_summary(sweep, out_dir), [], skipped)
         known = {e.variant.name: read_status(e.folder) for e in entries}  # read once; then kept up to date
         write_summary(sweep, out_dir, known)
+        if client is None and scheduler is None and not (device or "").startswith("cuda"):
+            workers, threads = split_cores(len(todo), workers, threads)
+            if on_split is not None:
+                on_split(workers, threads)
         if client is None:
             own_client, own_cluster = connect(scheduler=scheduler, workers=workers, device=device)
             client = own_client
@@ -307,7 +329,7 @@ def run_sweep(
         def submit(e: _Entry):
             n = resubmits.get(e.variant.name, 0)
             key = f"tracdem-sweep-{e.variant.name}-{token}" + (f"-retry{n}" if n else "")
-            fut = client.submit(run_variant, str(e.folder.resolve()), device, key=key, pure=False,
+            fut = client.submit(run_variant, str(e.folder.resolve()), device, threads, key=key, pure=False,
                                 retries=retries)
             futures[fut] = e
             return fut

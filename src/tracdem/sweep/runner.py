@@ -226,10 +226,11 @@ def _open_attempt(status: dict[str, Any] | None) -> dict[str, Any] | None:
     return last if last is not None and last.get("finished") is None and last.get("outcome") is None else None
 
 
-def run_variant(folder: str, device: str | None = None) -> dict[str, Any]:
+def run_variant(folder: str, device: str | None = None, threads: int | None = None) -> dict[str, Any]:
     """Run (or resume) the variant in ``folder`` to its scenario's end time and return its final status.
 
-    ``folder`` holds ``scenario.toml``; ``device`` overrides ``simulation.device``. Resumes from
+    ``folder`` holds ``scenario.toml``; ``device`` overrides ``simulation.device``; ``threads``: the run's
+    CPU threads (default: the scenario's, else ``tracdem.engine.threads``' default). Resumes from
     ``checkpoint.h5`` when there is one. Never raises for a failure of the run itself (the status says
     ``failed`` and gives the error); only a lost process stops it. A variant already done is not run again;
     one that another process may still be running (a task the scheduler gave up on, whose thread goes on) is
@@ -280,7 +281,7 @@ def run_variant(folder: str, device: str | None = None) -> dict[str, Any]:
     beat = threading.Thread(target=heartbeat, name=f"tracdem-sweep-heartbeat-{folder_path.name}", daemon=True)
     beat.start()
     try:
-        _run(folder_path, device, status, attempt)
+        _run(folder_path, device, status, attempt, threads)
         status["status"] = "done"
         attempt["outcome"] = "done"
     except Exception as e:  # noqa: BLE001 - every failure of the run is recorded, not raised
@@ -299,7 +300,8 @@ def run_variant(folder: str, device: str | None = None) -> dict[str, Any]:
     return status
 
 
-def _run(folder: Path, device: str | None, status: dict[str, Any], attempt: dict[str, Any]) -> None:
+def _run(folder: Path, device: str | None, status: dict[str, Any], attempt: dict[str, Any],
+         threads: int | None = None) -> None:
     import warp as wp
 
     wp.config.log_level = getattr(wp, "LOG_ERROR", 40)
@@ -318,7 +320,7 @@ def _run(folder: Path, device: str | None, status: dict[str, Any], attempt: dict
     resume = False
     if (folder / CHECKPOINT_NAME).is_file():
         try:
-            sim = Simulation.from_checkpoint(folder, device=dev)
+            sim = Simulation.from_checkpoint(folder, device=dev, threads=threads)
             resume = True
             attempt["resumed_from_time"] = float(sim.time)
             attempt["resumed_from_step"] = int(sim.step_count)
@@ -329,7 +331,8 @@ def _run(folder: Path, device: str | None, status: dict[str, Any], attempt: dict
             sim = None
     if sim is None:
         sim = Simulation(sc.scene, dt=run.dt, device=dev, force_dt=run.force_dt, skin=run.skin, seed=run.seed,
-                         output_interval=run.output_interval, sort_every=run.sort_every)
+                         output_interval=run.output_interval, sort_every=run.sort_every,
+                         threads=threads if threads is not None else run.threads)
     status["progress"] = {"time": float(sim.time), "end_time": float(run.end_time), "step": int(sim.step_count),
                           "updated": _now()}
     attempt["updated"] = status["progress"]["updated"]
