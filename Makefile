@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-peers reproduce check-cuda clean
+.PHONY: demo test bench bench-peers bench-threads reproduce check-cuda check-gpu clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -32,6 +32,14 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/cubes.py
 	$(BIN)/python benchmarks/analysis_bench.py
 	$(BIN)/python benchmarks/walls.py
+	$(BIN)/python benchmarks/threads.py
+
+bench-threads: $(STAMP)
+	$(BIN)/python benchmarks/threads.py --peers
+
+# the first GPU at hand: the kernel tests on cuda:0, run-to-run repeatability, the sphere benchmarks (8 minutes)
+check-gpu: $(STAMP)
+	$(BIN)/python benchmarks/check_gpu.py --budget 480
 
 bench-peers: $(STAMP)
 	$(BIN)/python benchmarks/run.py --peers

@@ -77,7 +77,7 @@ def write_data(path: Path, positions, length: float) -> tuple[float, float]:
     return -pad, y_hi
 
 
-def input_script(data_name: str, length: float, steps: int, warmup: int = 20) -> str:
+def input_script(data_name: str, length: float, steps: int, warmup: int = 20, ranks: int = 1) -> str:
     g_pp, g_pw = bed.liggghts_gamman()
     kn, kt, mu = bed.K_N, bed.K_T, bed.MU
     wall = "wall/gran model hooke/stiffness tangential history primitive type 2"
@@ -92,7 +92,7 @@ boundary f f f
 newton off
 communicate single vel yes
 units si
-processors 1 1 1
+processors {ranks} 1 1
 
 read_data {data_name}
 
@@ -171,21 +171,24 @@ def parse_log(text: str) -> dict:
 
 
 def run_liggghts(bed_rec: dict, steps: int, *, warmup: int = 20, log=print, keep: bool = True,
-                 work: Path | None = None) -> dict:
+                 work: Path | None = None, ranks: int = 1) -> dict:
     """Run the case on the cached bed: ``warmup`` steps, then ``steps`` timed steps; returns the parsed summary of
-    the timed run (see ``parse_log``). Files go to ``work`` (default ``benchmarks/work/bed_N/``)."""
+    the timed run (see ``parse_log``). Files go to ``work`` (default ``benchmarks/work/bed_N/``). ``ranks`` > 1:
+    ``mpirun -np ranks`` (Open MPI from the Debian package; LIGGGHTS decomposes the box between the ranks)."""
     exe = ensure_installed(log)
     pos = bed_rec["positions"]
     n = pos.shape[0]
     work = Path(work) if work is not None else WORK / f"bed_{n}"
     work.mkdir(parents=True, exist_ok=True)
     write_data(work / "bed.data", pos, bed_rec["length"])
-    (work / "in.bench").write_text(input_script("bed.data", bed_rec["length"], steps, warmup))
-    env = dict(os.environ, OMP_NUM_THREADS="1")
+    (work / "in.bench").write_text(input_script("bed.data", bed_rec["length"], steps, warmup, ranks))
+    env = dict(os.environ, OMP_NUM_THREADS="1", OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([exe, "-in", "in.bench", "-log", "log.lammps", "-echo", "none", "-nocite"], cwd=work,
-                          capture_output=True, text=True, env=env)
+    cmd = [exe, "-in", "in.bench", "-log", "log.lammps", "-echo", "none", "-nocite"]
+    if ranks > 1:
+        cmd = [shutil.which("mpirun") or "mpirun", "-np", str(ranks), "--bind-to", "core"] + cmd
+    proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)

@@ -77,6 +77,23 @@ def scatter_cells(
 
 
 @wp.kernel
+def sort_cells(cell_start: wp.array(dtype=wp.int32), cell_count: wp.array(dtype=wp.int32),
+               cell_particles: wp.array(dtype=wp.int32)):
+    """Each cell's particles in increasing slot order (insertion sort; a cell holds a few): the scatter's atomics
+    fill a cell in any order on a GPU, and the order of the pairs in a row, so the order of a particle's sums,
+    must not depend on it (on the CPU the scatter is one serial launch: already in order)."""
+    c = wp.tid()
+    a0 = cell_start[c]
+    for a in range(a0 + 1, a0 + cell_count[c]):
+        v = cell_particles[a]
+        b = a - 1
+        while b >= a0 and cell_particles[b] > v:
+            cell_particles[b + 1] = cell_particles[b]
+            b -= 1
+        cell_particles[b + 1] = v
+
+
+@wp.kernel
 def build_pairs(
     pos: wp.array(dtype=Vec3),
     radius: wp.array(dtype=Real),
@@ -259,11 +276,7 @@ class NeighborList:
         the host: the order in which ``Simulation`` stores them for memory locality."""
         self._bin(pos, active)
         n_act = int(np.count_nonzero(self.particle_cell.numpy() >= 0))
-        order = self.cell_particles.numpy()[:n_act].copy()
-        if not self.device.is_cpu:  # atomics fill a cell in any order on a GPU: by slot within each cell
-            cells = self.particle_cell.numpy()[order]
-            order = order[np.lexsort((order, cells))]
-        return order
+        return self.cell_particles.numpy()[:n_act].copy()  # by slot within each cell (``_bin``)
 
     def _bin(self, pos: wp.array, active: wp.array) -> None:
         """Steps 1-2 of the build: each active particle's cell, and the counting sort by cell."""
@@ -274,6 +287,9 @@ class NeighborList:
         wp.utils.array_scan(self.cell_count, self.cell_start, inclusive=False)
         wp.launch(scatter_cells, dim=self.n, inputs=[self.particle_cell, self.cell_start, self.cell_fill],
                   outputs=[self.cell_particles], device=self.device)
+        if not self.device.is_cpu:  # repeatable run to run: cells in slot order (see sort_cells)
+            wp.launch(sort_cells, dim=self.cell_count.shape[0], inputs=[self.cell_start, self.cell_count],
+                      outputs=[self.cell_particles], device=self.device)
 
     @property
     def pair_capacity(self) -> int:
