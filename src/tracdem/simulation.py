@@ -298,9 +298,9 @@ class Simulation:
         if self._pool is not None:
             act = self.state.active.numpy()
             parts = balanced_ranges(act + 0.05, self.threads)
+            pool = self._pool
 
-            def launcher(kernel, args):
-                self._pool.launch(kernel, args, parts, self.device)
+            launcher = lambda kernel, args: pool.launch(kernel, args, parts, self.device)  # noqa: E731
 
         engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src, self.dt, launcher)
         if self._pool is not None:
