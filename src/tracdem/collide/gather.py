@@ -1,7 +1,8 @@
 """The gather: each particle's force and torque as the sum of its slots, in a fixed order, without atomics.
 
 The contact kernels write every pair's force and torque on its second body j to the pair's own slot
-(``pair_f[k]``, ``pair_t[k]``), each particle's sums over its own row of the half list to ``own_f[i]``/
+(``pair_f[k]``, ``pair_t[k]``; ``pair_on[k]`` says whether the pair touched this step, so that a pair out of
+contact costs one byte, not two zero vectors), each particle's sums over its own row of the half list to ``own_f[i]``/
 ``own_t[i]``, and (sphere scenes) each particle's wall sums to ``wall_f[i]``/``wall_t[i]``. Nothing is written
 twice, so the contact kernels can run over disjoint ranges of particles from several threads, or on a GPU, with
 no race. This pass then adds, for each particle,
@@ -31,6 +32,7 @@ def gather_forces(
     in_slot: wp.array(dtype=wp.int32),
     pair_f: wp.array(dtype=Vec3),
     pair_t: wp.array(dtype=Vec3),
+    pair_on: wp.array(dtype=wp.int8),
     own_f: wp.array(dtype=Vec3),
     own_t: wp.array(dtype=Vec3),
     walls_apart: int,
@@ -52,8 +54,9 @@ def gather_forces(
     a0 = in_start[j]
     for a in range(a0, a0 + in_count[j]):
         k = in_slot[a]
-        f = f + pair_f[k]
-        t = t + pair_t[k]
+        if pair_on[k] != wp.int8(0):
+            f = f + pair_f[k]
+            t = t + pair_t[k]
     f = f + own_f[j]
     t = t + own_t[j]
     if walls_apart != 0:

@@ -139,6 +139,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         # the forces' slots: per pair (force and torque on j), per particle (its own row and walls)
         pair_f: wp.array(dtype=Vec3),
         pair_t: wp.array(dtype=Vec3),
+        pair_on: wp.array(dtype=wp.int8),
         own_f: wp.array(dtype=Vec3),
         own_t: wp.array(dtype=Vec3),
         offset: int,
@@ -221,8 +222,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                             kind = KIND_SPHERE_POLYHEDRON
                             touching = 1
                     if touching == 0:
-                        pair_f[k] = zv
-                        pair_t[k] = zv
+                        pair_on[k] = wp.int8(0)
                         pair_hist[k] = zv
                         if rolling == 1:
                             pair_rhist[k] = zv
@@ -241,6 +241,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                     if rolling == 1:
                         pair_rhist[k] = hr
                     pair_f[k] = f
+                    pair_on[k] = wp.int8(1)
                     pair_t[k] = wp.cross(arm_j, f) + m_roll
                     f_i = f_i - f
                     t_i = t_i - wp.cross(arm_i, f) - m_roll
@@ -260,8 +261,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, shape[j], rel, rel_rot, vb, rb, lay)
             area = wp.length(s_b)
             if vol <= zero or area <= zero:
-                pair_f[k] = zv
-                pair_t[k] = zv
+                pair_on[k] = wp.int8(0)
                 pair_hist[k] = zv
                 if rolling == 1:
                     pair_rhist[k] = zv
@@ -292,6 +292,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 m_i = wp.quat_rotate(qi, -w1 * g_b)
                 m_j = wp.quat_rotate(qi, w1 * (g_b - wp.cross(rel, s_b)))
             pair_f[k] = f
+            pair_on[k] = wp.int8(1)
             pair_t[k] = wp.cross(arm_j, f_arm) + m_j + m_roll
             f_i = f_i - f
             t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll

@@ -122,6 +122,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         # the forces' slots: per pair (force and torque on j), per particle (the sums over its own row)
         pair_f: wp.array(dtype=Vec3),
         pair_t: wp.array(dtype=Vec3),
+        pair_on: wp.array(dtype=wp.int8),
         own_f: wp.array(dtype=Vec3),
         own_t: wp.array(dtype=Vec3),
         offset: int,
@@ -152,8 +153,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
             if wp.static(cohesive_flag):
                 reach_t = reach + touch  # a cohesive law may reach beyond contact
             if dist2 >= reach_t * reach_t or dist2 == zero:
-                pair_f[k] = Vec3(zero, zero, zero)
-                pair_t[k] = Vec3(zero, zero, zero)
+                pair_on[k] = wp.int8(0)
                 pair_hist[k] = Vec3(zero, zero, zero)
                 if wp.static(rolling_flag):
                     pair_rhist[k] = Vec3(zero, zero, zero)
@@ -175,6 +175,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 f, h, fn_abs = linear_contact_law(p_same, d, n, v_rel, pair_hist[k], mi * mj / (mi + mj), dt)
                 pair_hist[k] = h
                 pair_f[k] = f
+                pair_on[k] = wp.int8(1)
                 pair_t[k] = wp.cross(arm_j, f)
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f)
@@ -201,6 +202,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                     pair_rhist[k] = hr
                 t_j = wp.cross(arm_j, f) + m_roll
                 pair_f[k] = f
+                pair_on[k] = wp.int8(1)
                 pair_t[k] = t_j
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f) - m_roll
