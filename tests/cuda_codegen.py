@@ -24,7 +24,7 @@ from pathlib import Path
 def modules(include_polyhedra: bool) -> dict[str, object]:
     """Name -> Warp module (or module name) of every kernel module of the package."""
     import tracdem.simulation as simulation
-    from tracdem.collide import neighbors, polyhedra, spheres, walls
+    from tracdem.collide import gather, neighbors, polyhedra, spheres, walls
     from tracdem.integrate import rigid
     from tracdem.shapes import _overlap_kernel
     from tracdem.walls import motion
@@ -34,14 +34,17 @@ def modules(include_polyhedra: bool) -> dict[str, object]:
     # through the one-pair kernel of tracdem.shapes.polyhedron_overlap
     for small in (False, True):
         out[f"overlap(small={small})"] = _overlap_kernel(small).module
+    # on CUDA the contact kernels always write force slots for the gather (the last key): those variants
     for key, kernel in sorted(spheres.SPHERE_CONTACTS.items()):
-        out[f"sphere_contacts{key}"] = kernel.module
+        if key[-1]:
+            out[f"sphere_contacts{key}"] = kernel.module
     for key, kernel in sorted(spheres.SPHERE_WALL_CONTACTS.items()):
-        out[f"sphere_wall_contacts{key}"] = kernel.module
+        if key[-1]:
+            out[f"sphere_wall_contacts{key}"] = kernel.module
     if include_polyhedra:
         for key, kernel in sorted(polyhedra.POLYHEDRON_CONTACTS.items()):
             out[f"polyhedron_contacts(small={key})"] = kernel.module
-    for m in (walls, motion, neighbors, rigid, simulation):
+    for m in (walls, motion, gather, neighbors, rigid, simulation):
         out[m.__name__] = m.__name__
     return out
 

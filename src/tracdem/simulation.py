@@ -214,6 +214,8 @@ class Simulation:
         self.seed = int(seed)
         self.max_speed = float(max_speed)
         self.model = Model(scene, self.device, seed=self.seed)
+        #: the contact kernels write force slots summed by the gather (threads, GPU, polyhedra), else add directly
+        self._slots = engine_step.uses_slots(self.model, self.threads, self.device)
         self.capacity = self.model.capacity
         self.skin = float(skin) if skin is not None else 0.2 * self.model.r_max
         if self.skin <= 0.0:
@@ -503,7 +505,7 @@ class Simulation:
         self._after_integrate()
 
     def _force_launches(self, record: bool) -> list:
-        return engine_step.contact_launches(self.model, self.state, self.contacts, self.dt, record)
+        return engine_step.contact_launches(self.model, self.state, self.contacts, self.dt, record, self._slots)
 
     def _integrate_launch(self):
         return engine_step.integrate_launch(self.model, self.state, self.dt, self.skin, self.max_speed)

@@ -95,7 +95,8 @@ def rolling_inertia(p: ContactParams, inertia: wp.array(dtype=Vec3), i_min: Real
     return i_eff
 
 
-def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool, cohesive_flag: bool):
+def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool, cohesive_flag: bool,
+                          slots_flag: bool):
     @wp.kernel(module="unique")
     def sphere_contacts(
         # model
@@ -126,6 +127,9 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         own_f: wp.array(dtype=Vec3),
         own_t: wp.array(dtype=Vec3),
         offset: int,
+        # one thread (slots_flag False): j's sums added to the accumulators directly (a serial loop)
+        force: wp.array(dtype=Vec3),
+        torque: wp.array(dtype=Vec3),
     ):
         i = wp.tid() + offset
         if active[i] == 0:
@@ -153,7 +157,8 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
             if wp.static(cohesive_flag):
                 reach_t = reach + touch  # a cohesive law may reach beyond contact
             if dist2 >= reach_t * reach_t or dist2 == zero:
-                pair_on[k] = wp.int8(0)
+                if wp.static(slots_flag):
+                    pair_on[k] = wp.int8(0)
                 pair_hist[k] = Vec3(zero, zero, zero)
                 if wp.static(rolling_flag):
                     pair_rhist[k] = Vec3(zero, zero, zero)
@@ -174,9 +179,13 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 # one linear contact set, no rolling resistance: no parameter lookup, no rolling part
                 f, h, fn_abs = linear_contact_law(p_same, d, n, v_rel, pair_hist[k], mi * mj / (mi + mj), dt)
                 pair_hist[k] = h
-                pair_f[k] = f
-                pair_on[k] = wp.int8(1)
-                pair_t[k] = wp.cross(arm_j, f)
+                if wp.static(slots_flag):
+                    pair_f[k] = f
+                    pair_on[k] = wp.int8(1)
+                    pair_t[k] = wp.cross(arm_j, f)
+                else:
+                    wp.atomic_add(force, j, f)
+                    wp.atomic_add(torque, j, wp.cross(arm_j, f))
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f)
                 if wp.static(record_flag):
@@ -201,21 +210,29 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 if wp.static(rolling_flag):
                     pair_rhist[k] = hr
                 t_j = wp.cross(arm_j, f) + m_roll
-                pair_f[k] = f
-                pair_on[k] = wp.int8(1)
-                pair_t[k] = t_j
+                if wp.static(slots_flag):
+                    pair_f[k] = f
+                    pair_on[k] = wp.int8(1)
+                    pair_t[k] = t_j
+                else:
+                    wp.atomic_add(force, j, f)
+                    wp.atomic_add(torque, j, t_j)
                 f_i = f_i - f
                 t_i = t_i - wp.cross(arm_i, f) - m_roll
                 if wp.static(record_flag):
                     write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
                                  sphere_contact_area(p, h_i, ri, d, r_star), f)
-        own_f[i] = f_i
-        own_t[i] = t_i
+        if wp.static(slots_flag):
+            own_f[i] = f_i
+            own_t[i] = t_i
+        else:
+            wp.atomic_add(force, i, f_i)
+            wp.atomic_add(torque, i, t_i)
 
     return sphere_contacts
 
 
-def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_flag: bool):
+def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_flag: bool, slots_flag: bool):
     @wp.kernel(module="unique")
     def sphere_wall_contacts(
         # model
@@ -248,6 +265,8 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
         wall_f: wp.array(dtype=Vec3),
         wall_t: wp.array(dtype=Vec3),
         offset: int,
+        force: wp.array(dtype=Vec3),
+        torque: wp.array(dtype=Vec3),
     ):
         i = wp.tid() + offset
         cnt = wall_count[i]
@@ -394,8 +413,12 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
                              f)
                 wall_prim_out[head] = best_p
 
-        wall_f[i] = f_i
-        wall_t[i] = t_i
+        if wp.static(slots_flag):
+            wall_f[i] = f_i
+            wall_t[i] = t_i
+        else:
+            wp.atomic_add(force, i, f_i)
+            wp.atomic_add(torque, i, t_i)
 
     return sphere_wall_contacts
 
@@ -403,11 +426,12 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
 #: the compiled pair variants, keyed by (record, rolling, linear): the hot path carries no record or rolling
 #: branches, and ``linear`` (one material, a linear particle-particle set, no rolling resistance anywhere) calls
 #: ``linear_contact_law`` with the one parameter set for every pair (about a fifth of the pair loop's cost)
-SPHERE_CONTACTS = {(r, o, lin, c): _make_sphere_contacts(r, o, lin, c) for r in (False, True)
-                   for o in (False, True) for lin in (False, True) for c in (False, True)
+SPHERE_CONTACTS = {(r, o, lin, c, sl): _make_sphere_contacts(r, o, lin, c, sl) for r in (False, True)
+                   for o in (False, True) for lin in (False, True) for c in (False, True) for sl in (False, True)
                    if not (o and lin) and not (lin and c)}
 
 #: the compiled wall variants, keyed by (record, linear): ``linear`` (every particle-wall set linear, no rolling
 #: resistance anywhere) calls ``linear_contact_law`` and keeps no rolling history
-SPHERE_WALL_CONTACTS = {(r, lin, c): _make_sphere_wall_contacts(r, lin, c) for r in (False, True)
-                        for lin in (False, True) for c in (False, True) if not (lin and c)}
+SPHERE_WALL_CONTACTS = {(r, lin, c, sl): _make_sphere_wall_contacts(r, lin, c, sl) for r in (False, True)
+                        for lin in (False, True) for c in (False, True) for sl in (False, True)
+                        if not (lin and c)}

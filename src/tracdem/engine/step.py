@@ -74,7 +74,7 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
     return out
 
 
-def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bool):
+def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bool, slots: bool):
     """The contact kernel of the particle pairs (and, for polyhedra and mixed scenes, of the walls)."""
     m = model
     tables = m.params.tables
@@ -85,16 +85,16 @@ def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bo
         values.update(pp=tables["polyhedron-polyhedron"], pw=tables["polyhedron-wall"], pp_ss=tables["sphere-sphere"],
                       pp_sp=tables["sphere-polyhedron"], pw_s=tables["sphere-wall"])
     else:
-        kernel = SPHERE_CONTACTS[(bool(record), m.rolling, m.linear_pairs, m.cohesive)]
+        kernel = SPHERE_CONTACTS[(bool(record), m.rolling, m.linear_pairs, m.cohesive, bool(slots))]
         values.update(pp=tables["sphere-sphere"])
     return kernel, bind(kernel, values), []
 
 
-def _walls(model: Model, state: State, contacts: Contacts, dt: float, record: bool):
+def _walls(model: Model, state: State, contacts: Contacts, dt: float, record: bool, slots: bool):
     """The sphere-wall kernel, a launch of its own: inside the pair kernel the wall loop slowed the pair loop
     by 30-40 % (settled beds of 1,000-8,000 spheres; ``tracdem.collide.spheres``)."""
     m = model
-    kernel = SPHERE_WALL_CONTACTS[(bool(record), m.linear_walls, m.cohesive)]
+    kernel = SPHERE_WALL_CONTACTS[(bool(record), m.linear_walls, m.cohesive, bool(slots))]
     values = arrays(model, state, contacts)
     values.update(dt=dt, pw=m.params.tables["sphere-wall"])
     return kernel, bind(kernel, values), []
@@ -104,18 +104,27 @@ def _move_walls(model: Model, state: State, dt: float):
     return move_walls, bind(move_walls, dict(arrays(model, state), dt=dt)), [], model.n_walls
 
 
-def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, record: bool) -> list[Launch]:
+def uses_slots(model: Model, threads: int, device) -> bool:
+    """Whether the contact kernels write force slots for the gather (several threads, a GPU, polyhedra) or, on
+    one CPU thread, add to the accumulators directly: a serial loop, so the same order and the same bits as
+    the gather, without its pass (20 % of a settled sphere bed's step: benchmarks/README.md)."""
+    return bool(model.polyhedra or threads > 1 or not wp.get_device(device).is_cpu)
+
+
+def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, record: bool,
+                     slots: bool = True) -> list[Launch]:
     """The launches of a step before the integrator, in order: the walls' poses (when a wall moves), the contact
     kernel, and for sphere scenes with walls the sphere-wall kernel (polyhedra and mixed scenes meet the walls
-    in their contact kernel). ``make()`` may return a fourth value, the launch's dimension (default: one thread
+    in their contact kernel), and with ``slots`` (``uses_slots``) the gather. ``make()`` may return a fourth value, the launch's dimension (default: one thread
     per particle slot)."""
     out: list[Launch] = []
     if model.moving_walls:
         out.append((("move_walls",), lambda: _move_walls(model, state, dt)))
-    out.append((("forces", record), lambda: _pairs(model, state, contacts, dt, record)))
+    out.append((("forces", record), lambda: _pairs(model, state, contacts, dt, record, slots)))
     if model.n_walls and not model.polyhedra:
-        out.append((("walls", record), lambda: _walls(model, state, contacts, dt, record)))
-    out.append((("gather",), lambda: _gather(model, state, contacts)))
+        out.append((("walls", record), lambda: _walls(model, state, contacts, dt, record, slots)))
+    if slots:
+        out.append((("gather",), lambda: _gather(model, state, contacts)))
     return out
 
 

@@ -15,7 +15,8 @@ frame (principal axes) and the gyroscopic term:
                                                                       exact for spheres, whose term is zero)
     q_{n+1} = normalize(q_n + dt/2 (omega_{n+1/2}, 0) q_n)            (rotation by |omega| dt to O((omega dt)^3))
 
-The kernel reads the forces and torques the gather summed (``tracdem.collide.gather``), raises ``flags[0]`` when a particle has
+The kernel reads the forces and torques (summed by the gather, or added directly by the one-thread sphere
+kernels, for which it zeroes them for the next step), raises ``flags[0]`` when a particle has
 moved more than skin/2 since the neighbour list was built, and records in ``flags[1]`` (particle + 1) and
 ``flags[2]`` (1 NaN/inf, 2 speed above max_speed, 3 outside the domain's sanity box) the first sign of a blow-up.
 """
@@ -82,6 +83,8 @@ def integrate_bodies(
     pos[i] = x
     omega[i] = w
     quat[i] = q
+    force[i] = Vec3(zero, zero, zero)  # the accumulators of the one-thread contact kernels, empty for the next step
+    torque[i] = Vec3(zero, zero, zero)
     vel_pred[i] = v + Real(0.5) * dt * acc
     omega_pred[i] = w + Real(0.5) * dt * alpha
     if wp.length_sq(x - x_ref[i]) > half_skin * half_skin:
