@@ -1,16 +1,16 @@
 """The gather: each particle's force and torque as the sum of its slots, in a fixed order, without atomics.
 
-The contact kernels write every pair's force and torque on its second body j to the pair's own slot
-(``pair_f[k]``, ``pair_t[k]``; ``pair_on[k]`` says whether the pair touched this step, so that a pair out of
-contact costs one byte, not two zero vectors), each particle's sums over its own row of the half list to ``own_f[i]``/
+The contact kernels write every pair's force and torque on its second body j to the pair's own slot, which sits
+in j's incoming list (slot ``in_pos[k]`` of pair k: ``pair_f``, ``pair_t``; ``pair_on`` says whether the pair
+touched this step, so that a pair out of contact costs one byte, not two zero vectors), each particle's sums over its own row of the half list to ``own_f[i]``/
 ``own_t[i]``, and (sphere scenes) each particle's wall sums to ``wall_f[i]``/``wall_t[i]``. Nothing is written
 twice, so the contact kernels can run over disjoint ranges of particles from several threads, or on a GPU, with
 no race. This pass then adds, for each particle,
 
     F_j = (sum over the pairs (i, j), i < j, in increasing slot k of pair_f[k]) + own_f[j] + wall_f[j]
 
-(the incoming slots are listed per particle, sorted, at each list build: ``NeighborList.build_incoming``). The
-order of the sum is fixed by the list alone, so results are bitwise the same for any thread count, and run to run
+(the incoming pairs are listed per particle in increasing k at each list build, ``NeighborList.build_incoming``,
+so that the gather reads each particle's slots in order, one stretch of memory). The order of the sum is fixed by the list alone, so results are bitwise the same for any thread count, and run to run
 on a GPU, where atomic adds are not. On one CPU thread it is the order in which the atomic adds of the earlier
 kernels summed (the rows of smaller i first, then the particle's own row, then its walls): the same bits.
 """
@@ -29,7 +29,6 @@ def gather_forces(
     active: wp.array(dtype=wp.int32),
     in_start: wp.array(dtype=wp.int32),
     in_count: wp.array(dtype=wp.int32),
-    in_slot: wp.array(dtype=wp.int32),
     pair_f: wp.array(dtype=Vec3),
     pair_t: wp.array(dtype=Vec3),
     pair_on: wp.array(dtype=wp.int8),
@@ -52,11 +51,10 @@ def gather_forces(
     f = Vec3(zero, zero, zero)
     t = Vec3(zero, zero, zero)
     a0 = in_start[j]
-    for a in range(a0, a0 + in_count[j]):
-        k = in_slot[a]
-        if pair_on[k] != wp.int8(0):
-            f = f + pair_f[k]
-            t = t + pair_t[k]
+    for a in range(a0, a0 + in_count[j]):  # j's incoming list, read in order
+        if pair_on[a] != wp.int8(0):
+            f = f + pair_f[a]
+            t = t + pair_t[a]
     f = f + own_f[j]
     t = t + own_t[j]
     if walls_apart != 0:

@@ -217,6 +217,14 @@ def sort_incoming(in_start: wp.array(dtype=wp.int32), in_count: wp.array(dtype=w
 
 
 @wp.kernel
+def incoming_positions(in_slot: wp.array(dtype=wp.int32), n_pairs: int, in_pos: wp.array(dtype=wp.int32)):
+    """in_pos[k]: the place of pair k in its second body's (sorted) incoming list."""
+    a = wp.tid()
+    if a < n_pairs:
+        in_pos[in_slot[a]] = a
+
+
+@wp.kernel
 def total_pairs(pair_start: wp.array(dtype=wp.int32), pair_count: wp.array(dtype=wp.int32), n: int,
                 total: wp.array(dtype=wp.int32)):
     total[0] = pair_start[n - 1] + pair_count[n - 1]
@@ -267,6 +275,7 @@ class NeighborList:
         self.in_count = z(self.n)
         self.in_fill = z(self.n)
         self.in_slot = z(cap)
+        self.in_pos = z(cap)
         self.total_pairs = 0
         self.builds = 0
         self.identity = wp.array(np.arange(self.n, dtype=np.int32), dtype=wp.int32, device=device)
@@ -347,6 +356,7 @@ class NeighborList:
         total = int(self.total_pairs)
         if self.in_slot.shape[0] < self.j.shape[0]:
             self.in_slot = wp.zeros(self.j.shape[0], dtype=wp.int32, device=d)
+            self.in_pos = wp.zeros(self.j.shape[0], dtype=wp.int32, device=d)
         self.in_count.zero_()
         self.in_fill.zero_()
         dim = max(total, 1)
@@ -359,6 +369,7 @@ class NeighborList:
             wp.launch(sort_incoming, dim=self.n, inputs=inputs + [0], device=d)
         else:
             sort_launch(sort_incoming, inputs)
+        wp.launch(incoming_positions, dim=dim, inputs=[self.in_slot, total], outputs=[self.in_pos], device=d)
 
     # checkpointing: the list is part of the contact state (history), saved and restored exactly
     def state_arrays(self) -> dict[str, np.ndarray]:

@@ -140,6 +140,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
         pair_f: wp.array(dtype=Vec3),
         pair_t: wp.array(dtype=Vec3),
         pair_on: wp.array(dtype=wp.int8),
+        in_pos: wp.array(dtype=wp.int32),
         own_f: wp.array(dtype=Vec3),
         own_t: wp.array(dtype=Vec3),
         offset: int,
@@ -222,7 +223,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                             kind = KIND_SPHERE_POLYHEDRON
                             touching = 1
                     if touching == 0:
-                        pair_on[k] = wp.int8(0)
+                        pair_on[in_pos[k]] = wp.int8(0)
                         pair_hist[k] = zv
                         if rolling == 1:
                             pair_rhist[k] = zv
@@ -240,9 +241,10 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                     pair_hist[k] = h
                     if rolling == 1:
                         pair_rhist[k] = hr
-                    pair_f[k] = f
-                    pair_on[k] = wp.int8(1)
-                    pair_t[k] = wp.cross(arm_j, f) + m_roll
+                    m_in = in_pos[k]  # the pair's place in j's incoming list
+                    pair_f[m_in] = f
+                    pair_on[m_in] = wp.int8(1)
+                    pair_t[m_in] = wp.cross(arm_j, f) + m_roll
                     f_i = f_i - f
                     t_i = t_i - wp.cross(arm_i, f) - m_roll
                     if record == 1:
@@ -261,7 +263,7 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 vol, c_b, s_b, g_b = overlap_polyhedra_moment_scratch(table, si, shape[j], rel, rel_rot, vb, rb, lay)
             area = wp.length(s_b)
             if vol <= zero or area <= zero:
-                pair_on[k] = wp.int8(0)
+                pair_on[in_pos[k]] = wp.int8(0)
                 pair_hist[k] = zv
                 if rolling == 1:
                     pair_rhist[k] = zv
@@ -291,9 +293,10 @@ def _make_polyhedron_contacts(small_only: bool, cohesive_flag: bool, mixed_flag:
                 f_arm = f - wp.quat_rotate(qi, w1 * s_b)
                 m_i = wp.quat_rotate(qi, -w1 * g_b)
                 m_j = wp.quat_rotate(qi, w1 * (g_b - wp.cross(rel, s_b)))
-            pair_f[k] = f
-            pair_on[k] = wp.int8(1)
-            pair_t[k] = wp.cross(arm_j, f_arm) + m_j + m_roll
+            m_in = in_pos[k]  # the pair's place in j's incoming list
+            pair_f[m_in] = f
+            pair_on[m_in] = wp.int8(1)
+            pair_t[m_in] = wp.cross(arm_j, f_arm) + m_j + m_roll
             f_i = f_i - f
             t_i = t_i - wp.cross(arm_i, f_arm) + m_i - m_roll
             if record == 1:

@@ -124,6 +124,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         pair_f: wp.array(dtype=Vec3),
         pair_t: wp.array(dtype=Vec3),
         pair_on: wp.array(dtype=wp.int8),
+        in_pos: wp.array(dtype=wp.int32),
         own_f: wp.array(dtype=Vec3),
         own_t: wp.array(dtype=Vec3),
         offset: int,
@@ -158,7 +159,7 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 reach_t = reach + touch  # a cohesive law may reach beyond contact
             if dist2 >= reach_t * reach_t or dist2 == zero:
                 if wp.static(slots_flag):
-                    pair_on[k] = wp.int8(0)
+                    pair_on[in_pos[k]] = wp.int8(0)
                 pair_hist[k] = Vec3(zero, zero, zero)
                 if wp.static(rolling_flag):
                     pair_rhist[k] = Vec3(zero, zero, zero)
@@ -180,9 +181,10 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 f, h, fn_abs = linear_contact_law(p_same, d, n, v_rel, pair_hist[k], mi * mj / (mi + mj), dt)
                 pair_hist[k] = h
                 if wp.static(slots_flag):
-                    pair_f[k] = f
-                    pair_on[k] = wp.int8(1)
-                    pair_t[k] = wp.cross(arm_j, f)
+                    m_in = in_pos[k]  # the pair's place in j's incoming list
+                    pair_f[m_in] = f
+                    pair_on[m_in] = wp.int8(1)
+                    pair_t[m_in] = wp.cross(arm_j, f)
                 else:
                     wp.atomic_add(force, j, f)
                     wp.atomic_add(torque, j, wp.cross(arm_j, f))
@@ -211,9 +213,10 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                     pair_rhist[k] = hr
                 t_j = wp.cross(arm_j, f) + m_roll
                 if wp.static(slots_flag):
-                    pair_f[k] = f
-                    pair_on[k] = wp.int8(1)
-                    pair_t[k] = t_j
+                    m_in = in_pos[k]  # the pair's place in j's incoming list
+                    pair_f[m_in] = f
+                    pair_on[m_in] = wp.int8(1)
+                    pair_t[m_in] = t_j
                 else:
                     wp.atomic_add(force, j, f)
                     wp.atomic_add(torque, j, t_j)

@@ -69,7 +69,7 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
                    wall_hist=rows.hist, wall_rhist=rows.rhist, pair_rec=c.pair_rec, wall_rec=c.wall_rec,
                    pair_kind_out=c.pair_kind, wall_kind_out=c.wall_kind, wall_prim_out=c.wall_prim,
                    pair_f=c.pair_f, pair_t=c.pair_t, pair_on=c.pair_on, own_f=c.own_f, own_t=c.own_t, wall_f=c.wall_f,
-                   wall_t=c.wall_t, in_start=nbr.in_start, in_count=nbr.in_count, in_slot=nbr.in_slot,
+                   wall_t=c.wall_t, in_start=nbr.in_start, in_count=nbr.in_count, in_pos=nbr.in_pos,
                    walls_apart=int(bool(model.n_walls) and not model.polyhedra))
     return out
 
