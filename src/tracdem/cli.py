@@ -338,6 +338,9 @@ def run(
             raise _fail(str(out_dir / "scenario.toml"), f"cannot write it: {e.strerror or e}") from None
         end = sc.run.end_time if until is None else until
         limit = getattr(sim, "dt_limit", None)
+        for k, w in enumerate(sc.scene.walls):  # what the loader did to each mesh (merged, dropped, flipped)
+            if hasattr(w, "mesh"):
+                _out().print(_plain(f"walls[{k}] {w.name}: {w.mesh.summary()}"))
         _out().print(_plain(f"{sc.title or scenario.name}: {sc.scene.capacity:,} particles (max), "
                             f"{len(sc.scene.walls)} walls, "
                             f"dt = {sim.dt:.4g} s{' (auto)' if sc.run.dt == 'auto' else ''}"

@@ -676,8 +676,12 @@ class Simulation:
                     # a run started from Python: its scene and settings as a scenario, so that it can be resumed
                     from tracdem.io.scene_toml import run_scenario_text
 
+                    files: dict[str, str] = {}
                     scenario_text = run_scenario_text(self, until, output_interval=output_interval,
-                                                      checkpoint_interval=checkpoint_interval, vtk=vtk)
+                                                      checkpoint_interval=checkpoint_interval, vtk=vtk, files=files)
+                    if scenario_text is not None:
+                        for name, text in files.items():  # the mesh walls, next to the scenario that names them
+                            (out_dir / name).write_text(text, encoding="utf-8")
                 if scenario_text is not None and not (out_dir / "scenario.toml").exists():
                     (out_dir / "scenario.toml").write_text(scenario_text, encoding="utf-8")
                 static, attrs = self._static_output()

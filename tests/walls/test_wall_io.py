@@ -108,6 +108,7 @@ def test_run_writes_wall_loads_and_moving_wall_series(tmp_path):
     out = tmp_path / "out"
     result = invoke("run", path, "--out", out)
     assert result.exit_code == 0, result.output
+    assert "box-10.stl: 10 triangles, 8 vertices" in result.output  # the loader's report of each mesh
     with h5py.File(out / "results.h5") as h5:
         fz = h5["frames/extra/wall0_force_z"][:]
         fz1 = h5["frames/extra/wall1_force_z"][:]
@@ -146,3 +147,28 @@ def test_resume_with_a_moving_wall_matches_the_straight_run(tmp_path):
         pa_, pb_ = ra.particles(len(ra) - 1), rb.particles(len(rb) - 1)
         np.testing.assert_array_equal(pa_.position, pb_.position)
         np.testing.assert_array_equal(pa_.velocity, pb_.velocity)
+
+
+def test_a_python_run_with_a_mesh_wall_resumes_as_the_straight_run(tmp_path):
+    """A scene built in Python with a mesh from arrays: its results folder gets the scenario and the mesh (exact
+    coordinates, OBJ), and a resume continues bit for bit."""
+    from tracdem import ContactModel, Scene, Simulation
+
+    def scene():
+        sc = Scene()
+        sc.add_material("g", density=2500.0)
+        sc.particle_particle = sc.particle_wall = ContactModel(k_n=1e4, restitution=0.5, friction_static=0.4)
+        v = np.array([[0, 0, 0], [0.1, 0.0, 0], [0.1, 0.013, 0.1], [0, 0.0, 0.1]], float)
+        sc.add_mesh(v, triangles=[[0, 2, 1], [0, 3, 2]], curvature=1.0)
+        sc.add_spheres([[0.05, 0.02, 0.05], [0.03, 0.03, 0.06]], 0.005, material="g")
+        return sc
+
+    a = Simulation(scene(), dt=1e-5)
+    a.run(0.02, out_dir=tmp_path / "a", output_interval=0.01)
+    b = Simulation(scene(), dt=1e-5)
+    b.run(0.01, out_dir=tmp_path / "b", output_interval=0.01)
+    assert (tmp_path / "b" / "walls-0.obj").is_file()
+    c = Simulation.from_checkpoint(tmp_path / "b")
+    c.run(0.02, out_dir=tmp_path / "b", output_interval=0.01, resume=True)
+    np.testing.assert_array_equal(c.by_id("pos"), a.by_id("pos"))
+    np.testing.assert_array_equal(c.by_id("vel"), a.by_id("vel"))

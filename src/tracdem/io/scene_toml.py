@@ -287,13 +287,16 @@ class NotResumableWarning(UserWarning):
 
 
 def run_scenario_text(sim, until: float, *, output_interval: float | None = None,
-                      checkpoint_interval: float | None = None, vtk: bool = True) -> str | None:
+                      checkpoint_interval: float | None = None, vtk: bool = True,
+                      files: dict | None = None) -> str | None:
     """The scenario text ``Simulation.run`` writes for a run started from Python (``scene_to_toml`` of its scene
     with ``run_settings``), or None with a ``NotResumableWarning`` naming the problem where the scene cannot be
-    written (the run goes on: the file only serves ``resume``)."""
+    written (the run goes on: the file only serves ``resume``). ``files`` receives the mesh files the text
+    names (``scene_to_toml``), to be written next to it."""
     try:
         return scene_to_toml(sim.scene, run_settings(sim, until, output_interval=output_interval,
-                                                     checkpoint_interval=checkpoint_interval, vtk=vtk))
+                                                     checkpoint_interval=checkpoint_interval, vtk=vtk),
+                             files=files)
     except Exception as e:  # noqa: BLE001 (a side file: the run itself must not fail for it)
         import warnings
 
@@ -347,12 +350,22 @@ def _zero(a: np.ndarray) -> bool:
     return _same_bits(a, 0.0)
 
 
-def scene_to_toml(scene, run: Any, *, title: str = "", description: str = "") -> str:
+def _obj_text(mesh) -> str:
+    """A mesh as OBJ text with every coordinate written exactly (17 significant digits)."""
+    lines = [f"# written by tracdem.io.scene_toml: {mesh.source}"]
+    lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(mesh.vertices, dtype=np.float64).tolist()]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(mesh.triangles, dtype=np.int64).tolist()]
+    return "\n".join(lines) + "\n"
+
+
+def scene_to_toml(scene, run: Any, *, title: str = "", description: str = "", files: dict | None = None) -> str:
     """The scenario TOML text of ``scene`` (a ``tracdem.Scene``) with the run settings ``run`` (a ``RunConfig``
     or a mapping of its fields, ``end_time`` and ``output_interval`` required; ``run_settings`` makes one from
     a ``Simulation``). ``parse_scenario`` of the text gives back an equal scene (see the module docstring for
-    what is exact). Raises ``ValueError`` for what a scenario file cannot hold (a non-finite number)."""
-    from tracdem.scene.model import Plane, Polygon
+    what is exact). Raises ``ValueError`` for what a scenario file cannot hold (a non-finite number). A mesh wall
+    is written as ``walls-k.obj`` (exact coordinates) into ``files`` (name -> text), which the caller writes next
+    to the scenario; without ``files`` a mesh wall raises ``TypeError``."""
+    from tracdem.scene.model import MeshWall, Plane, Polygon
 
     settings = _run_dict(run)
     w = _Writer()
@@ -454,6 +467,14 @@ def scene_to_toml(scene, run: Any, *, title: str = "", description: str = "") ->
         elif isinstance(wall, Polygon):
             w.key("type", "polygon")
             w.key("vertices", _Raw(_rows(np.asarray(wall.vertices, dtype=np.float64))))
+        elif isinstance(wall, MeshWall) and files is not None:
+            name = f"walls-{k}.obj"
+            files[name] = _obj_text(wall.mesh)
+            w.key("type", "mesh")
+            w.key("file", name)
+            if wall.mesh.two_sided:
+                w.key("two_sided", True)
+            w.key("curvature", float(wall.curvature))
         else:
             raise TypeError(f"walls[{k}]: cannot write a {type(wall).__name__} wall")
         if wall.name:
