@@ -236,7 +236,7 @@ class Simulation:
         self._flags_view = self.state.flags.numpy() if self.device.is_cpu else None  # zero-copy view on the CPU
         self._last_frame_time: float | None = None
         self.n_contacts = 0
-        self._wall_steps_valid = MotionSchedule(self.model.wallset.speeds).steps_valid(0.5 * self.skin, self.dt)
+        self._wall_schedule = MotionSchedule(self.model.wallset.speeds, self.model.wallset.tables)
         self._wall_rebuild_step: int | None = None
 
     # ---- properties ----------------------------------------------------------------------------------------
@@ -289,7 +289,7 @@ class Simulation:
         engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src, self.dt)
         self._needs_rebuild = False
         # moving walls: the list holds while no wall point has moved half a skin (a bound from the motions' speeds)
-        n_valid = self._wall_steps_valid
+        n_valid = self._wall_schedule.steps_valid(0.5 * self.skin, self.dt, self.time)
         self._wall_rebuild_step = None if n_valid is None else self.step_count + n_valid
         self.commands.clear()
 

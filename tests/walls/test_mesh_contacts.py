@@ -371,3 +371,17 @@ def test_curvature_makes_a_tessellated_drum_one_surface(device, curvature, conta
     # inside the drum the facets are nearer than their edge: each facet's contact has depth R - (R - d) cos(pi / n)
     np.testing.assert_allclose(c.depth, R - (R - d) * np.cos(np.pi / n), rtol=1e-9)
     np.testing.assert_allclose(np.abs(c.normal[:, 0]), np.sin(np.pi / n), rtol=1e-9)
+
+
+def test_a_gate_moving_for_a_moment_shortens_the_list_only_then():
+    """The wall rows stay valid until a wall may have moved half a skin: a time table's speed counts over the
+    window ahead only."""
+    from tracdem.walls.motion import MotionSchedule, Table
+
+    gate = Table([1.0, 1.1], [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])  # 1 m/s between t = 1 and 1.1 s
+    sched = MotionSchedule([0.0], [gate])
+    dt, half = 1e-5, 1e-4
+    assert sched.steps_valid(half, dt, 0.5) >= 30000  # quiet until the gate moves (0.5 s ahead: 50,000 steps)
+    assert sched.steps_valid(half, dt, 1.05) == 10  # 1e-4 m at 1 m/s: 10 steps
+    assert sched.steps_valid(half, dt, 0.5 + 0.49999) <= 10  # just before it moves
+    assert MotionSchedule([0.0], []).steps_valid(half, dt, 0.0) is None

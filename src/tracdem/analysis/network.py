@@ -146,7 +146,7 @@ class ContactNetwork:
             "j": cj[idx],
             "kind": kind,
             "kind_name": np.array([CONTACT_KINDS.get(int(k), f"kind-{int(k)}") for k in kind], dtype=object),
-            # a mesh wall's triangle (its index in the mesh file), -1 for particle pairs, planes and polygons
+            # a mesh wall's triangle (its index in the cleaned mesh), -1 for particle pairs, planes and polygons
             "triangle": np.asarray(c.triangle, dtype=np.int64)[idx],
         }
         for name in _SCALARS:

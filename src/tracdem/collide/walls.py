@@ -2,8 +2,8 @@
 
 A wall is a plane, a convex polygon or a triangle mesh; each is made of *primitives* (a plane and a polygon one
 each, a mesh one per triangle), all walls' primitives in one table (``Walls``), each with its wall, its kind
-(0 plane, 1 polygon, 2 triangle) and its *patch*: a connected set of coplanar triangles of one mesh (a plane or a
-polygon is a patch of its own). A wall's geometry is stored in its reference frame; its pose at the step's time
+(0 plane, 1 polygon, 2 triangle) and its *patch*: a connected set of triangles of one mesh, coplanar or bent by
+less than the mesh's ``curvature`` (a plane or a polygon is a patch of its own). A wall's geometry is stored in its reference frame; its pose at the step's time
 comes from ``tracdem.walls.motion`` and a particle's position is taken into that frame, so that a moving wall
 never changes its stored geometry.
 
@@ -68,7 +68,7 @@ class Walls:
     kind: wp.array(dtype=wp.int32)
     wall: wp.array(dtype=wp.int32)
     patch: wp.array(dtype=wp.int32)
-    local: wp.array(dtype=wp.int32)  # a triangle's index in its mesh file; -1 for planes and polygons
+    local: wp.array(dtype=wp.int32)  # a triangle's index in its cleaned mesh (``TriangleMesh.triangles``: the file's faces less the degenerate ones dropped); -1 for planes and polygons
     point: wp.array(dtype=Vec3)
     normal: wp.array(dtype=Vec3)
     vstart: wp.array(dtype=wp.int32)  # polygons: their vertices in verts

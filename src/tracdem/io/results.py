@@ -109,7 +109,7 @@ CONTACT_SPECS: dict[str, tuple[type, tuple[int, ...], str]] = {
     "force_tangential": (np.float64, (3,), "tangential part of force: force - force_normal"),
     "traction": (np.float64, (3,), "mean traction vector force / area"),
     "traction_magnitude": (np.float64, (), "|force| / area"),
-    "triangle": (np.int64, (), "a mesh wall contact's triangle (its index in the mesh file); -1 otherwise"),
+    "triangle": (np.int64, (), "a mesh wall contact's triangle (its index in the cleaned mesh: the file's faces less degenerate ones); -1 otherwise"),
 }
 
 #: per-frame scalars: dtype, unit, fill value, description

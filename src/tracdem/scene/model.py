@@ -17,7 +17,7 @@ Walls
   to the particles' side) unless declared two-sided; see ``tracdem.collide.walls`` for its contacts.
 Each wall may move (``motion``: ``tracdem.walls.motion``: linear, rotation, sinusoid, time table); its pose is an
 exact function of time. Each wall has an id (its index in ``Scene.walls``) that contacts refer to; a mesh wall's
-contacts also name the triangle (its index in the mesh file).
+contacts also name the triangle (its index in the cleaned mesh, ``TriangleMesh.triangles``).
 """
 
 from __future__ import annotations

@@ -56,7 +56,8 @@ def _vec(v, name: str) -> np.ndarray:
 
 @dataclass
 class Linear:
-    """Translation at a constant velocity ``velocity`` (m/s): u(t) = v t (a conveyor's surface: see ``Belt``)."""
+    """Translation at a constant velocity ``velocity`` (m/s): u(t) = v t (a plane moving along itself is a
+    conveyor belt's surface)."""
 
     velocity: Sequence[float]
     kind = LINEAR
@@ -129,12 +130,15 @@ class Table:
             raise MotionError(f"{where}.displacements", f"expected {t.size} finite (x, y, z) displacements (one "
                                                         f"per time), got shape {u.shape}")
 
-    def max_speed(self, radius: float) -> float:
+    def max_speed(self, radius: float, t0: float = -math.inf, t1: float = math.inf) -> float:
+        """The largest speed (m/s), over the rows that overlap [t0, t1] (default: all)."""
         t = np.asarray(self.times, dtype=np.float64).reshape(-1)
         u = np.asarray(self.displacements, dtype=np.float64).reshape(-1, 3)
         if t.size < 2:
             return 0.0
-        return float(np.max(np.linalg.norm(np.diff(u, axis=0), axis=1) / np.diff(t)))
+        v = np.linalg.norm(np.diff(u, axis=0), axis=1) / np.diff(t)
+        on = (t[1:] > t0) & (t[:-1] < t1)
+        return float(np.max(v[on])) if np.any(on) else 0.0
 
 
 Motion = Linear | Rotation | Sinusoid | Table
@@ -305,12 +309,31 @@ def wall_velocity(m: Motions, w: int, p: Vec3):
 
 @dataclass
 class MotionSchedule:
-    """On the host: after how many steps the walls may have moved half a skin since the last list build."""
+    """On the host: after how many steps the walls may have moved half a skin since the last list build.
+
+    ``speeds``: each wall's largest speed over the run (m/s); ``tables``: the walls with a time table, whose speed
+    is taken over the window ahead only (a gate that moves for 0.1 s does not shorten the list's life for the rest
+    of the run)."""
 
     speeds: list[float] = field(default_factory=list)
+    tables: list = field(default_factory=list)
 
-    def steps_valid(self, half_skin: float, dt: float) -> int | None:
+    def _speed(self, t0: float, t1: float) -> float:
         v = max(self.speeds, default=0.0)
-        if v <= 0.0:
+        for m in self.tables:
+            v = max(v, m.max_speed(0.0, t0, t1))
+        return v
+
+    def steps_valid(self, half_skin: float, dt: float, t: float = 0.0) -> int | None:
+        """Steps from time t before a wall point may have moved ``half_skin`` (None: no wall moves)."""
+        if max(self.speeds, default=0.0) <= 0.0 and not self.tables:
             return None
-        return max(1, int(half_skin / (v * dt)))
+        n = 1
+        while n < 1 << 30:  # the longest window whose speed bound keeps the wall within half a skin
+            m = 2 * n
+            v = self._speed(t, t + m * dt)
+            if v > 0.0 and v * m * dt > half_skin:
+                break
+            n = m
+        v = self._speed(t, t + n * dt)
+        return max(1, min(n, int(half_skin / (v * dt)) if v > 0.0 else n))

@@ -28,14 +28,15 @@ class WallSet:
     walls: Walls
     motion: Motions
     meshes: list = field(default_factory=list)  # the wp.Mesh objects (kept alive: the BVH ids point to them)
-    speeds: list = field(default_factory=list)  # per wall: the largest speed of its points (m/s)
+    speeds: list = field(default_factory=list)  # per wall: the largest speed of its points (m/s; 0 for tables)
+    tables: list = field(default_factory=list)  # the time-table motions (their speed depends on the time)
     moving: bool = False
     n_prims: int = 0
     topologies: dict = field(default_factory=dict)  # wall id -> MeshTopology
     first_prim: list = field(default_factory=list)
     prim_wall: np.ndarray = None  # per primitive: its wall
     prim_patch: np.ndarray = None  # per primitive: its patch
-    prim_local: np.ndarray = None  # per primitive: a triangle's index in its mesh file, -1 for planes and polygons
+    prim_local: np.ndarray = None  # per primitive: a triangle's index in its cleaned mesh (TriangleMesh.triangles), -1 otherwise
 
 
 def _plane_poly(w):
@@ -167,18 +168,23 @@ def build_walls(scene, device, *, cell_depth: float | None = None, first_shape: 
                         cell_slot(ConvexPolyhedron.from_vertices(c))
                         cell_slot(None)
         if w.motion is not None:
-            from tracdem.walls.motion import Rotation
+            from tracdem.walls.motion import Rotation, Table
 
-            if isinstance(w.motion, Rotation):
-                a = np.asarray(w.motion.axis, float)
-                a = a / np.linalg.norm(a)
-                r = pts - np.asarray(w.motion.point, float)
-                radius = float(np.max(np.linalg.norm(r - np.outer(r @ a, a), axis=1)))
-            ws.speeds.append(w.motion.max_speed(radius))
+            if isinstance(w.motion, Table):  # its speed counts over the window ahead (MotionSchedule)
+                ws.tables.append(w.motion)
+                ws.speeds.append(0.0)
+            else:
+                if isinstance(w.motion, Rotation):
+                    a = np.asarray(w.motion.axis, float)
+                    a = a / np.linalg.norm(a)
+                    r = pts - np.asarray(w.motion.point, float)
+                    radius = float(np.max(np.linalg.norm(r - np.outer(r @ a, a), axis=1)))
+                ws.speeds.append(w.motion.max_speed(radius))
         else:
             ws.speeds.append(0.0)
 
     n_prims = len(kind)
+
     def vec(a):
         return wp.array(np.asarray(a, float).reshape(-1, 3) if len(a) else np.zeros((1, 3)), dtype=Vec3,
                         device=device)
