@@ -246,7 +246,7 @@ class Simulation:
         self._flags_view = self.state.flags.numpy() if self.device.is_cpu else None  # zero-copy view on the CPU
         self._last_frame_time: float | None = None
         self.n_contacts = 0
-        self._wall_steps_valid = MotionSchedule(self.model.wallset.speeds).steps_valid(0.5 * self.skin, self.dt)
+        self._wall_schedule = MotionSchedule(self.model.wallset.speeds, self.model.wallset.tables)
         self._wall_rebuild_step: int | None = None
 
     # ---- properties ----------------------------------------------------------------------------------------
@@ -309,7 +309,7 @@ class Simulation:
             self._make_ranges()
         self._needs_rebuild = False
         # moving walls: the list holds while no wall point has moved half a skin (a bound from the motions' speeds)
-        n_valid = self._wall_steps_valid
+        n_valid = self._wall_schedule.steps_valid(0.5 * self.skin, self.dt, self.time)
         self._wall_rebuild_step = None if n_valid is None else self.step_count + n_valid
         self.commands.clear()
 
@@ -774,8 +774,12 @@ class Simulation:
                     # a run started from Python: its scene and settings as a scenario, so that it can be resumed
                     from tracdem.io.scene_toml import run_scenario_text
 
+                    files: dict[str, str] = {}
                     scenario_text = run_scenario_text(self, until, output_interval=output_interval,
-                                                      checkpoint_interval=checkpoint_interval, vtk=vtk)
+                                                      checkpoint_interval=checkpoint_interval, vtk=vtk, files=files)
+                    if scenario_text is not None:
+                        for name, text in files.items():  # the mesh walls, next to the scenario that names them
+                            (out_dir / name).write_text(text, encoding="utf-8")
                 if scenario_text is not None and not (out_dir / "scenario.toml").exists():
                     (out_dir / "scenario.toml").write_text(scenario_text, encoding="utf-8")
                 static, attrs = self._static_output()
