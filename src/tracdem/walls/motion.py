@@ -328,12 +328,14 @@ class MotionSchedule:
         """Steps from time t before a wall point may have moved ``half_skin`` (None: no wall moves)."""
         if max(self.speeds, default=0.0) <= 0.0 and not self.tables:
             return None
+        def ok(m: int) -> bool:  # the walls stay within half a skin over m steps
+            return self._speed(t, t + m * dt) * m * dt <= half_skin
+
         n = 1
-        while n < 1 << 30:  # the longest window whose speed bound keeps the wall within half a skin
-            m = 2 * n
-            v = self._speed(t, t + m * dt)
-            if v > 0.0 and v * m * dt > half_skin:
-                break
-            n = m
-        v = self._speed(t, t + n * dt)
-        return max(1, min(n, int(half_skin / (v * dt)) if v > 0.0 else n))
+        while n < 1 << 30 and ok(2 * n):  # the longest window (doubling, then halving the gap)
+            n *= 2
+        hi = 2 * n
+        while hi - n > 1:
+            mid = (n + hi) // 2
+            n, hi = (mid, hi) if ok(mid) else (n, mid)
+        return n
