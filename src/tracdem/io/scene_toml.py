@@ -55,7 +55,7 @@ __all__ = ["RUN_KEYS", "NotResumableWarning", "run_scenario_text", "run_settings
 
 #: the ``[simulation]`` keys a run settings mapping may hold (``RunConfig``'s fields)
 RUN_KEYS = ("end_time", "dt", "force_dt", "output_interval", "checkpoint_interval", "device", "vtk", "skin",
-            "seed", "sort_every")
+            "seed", "sort_every", "threads")
 
 _WRAP = 8  # numbers per line of a long flat array
 
@@ -383,7 +383,7 @@ def scene_to_toml(scene, run: Any, *, title: str = "", description: str = "", fi
             w.key(key, v)  # "auto"
         elif key in ("end_time", "dt", "output_interval", "checkpoint_interval", "skin"):
             w.key(key, float(v))
-        elif key in ("seed", "sort_every"):
+        elif key in ("seed", "sort_every", "threads"):
             w.key(key, int(v))
         elif key in ("force_dt", "vtk"):
             w.key(key, bool(v))

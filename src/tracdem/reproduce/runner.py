@@ -175,7 +175,8 @@ def run_scenario(path: Path, out_dir: Path, *, modify: Callable[[dict], None] | 
     out_dir.mkdir(parents=True, exist_ok=True)
     interval = output_interval or sc.run.output_interval
     sim = Simulation(sc.scene, dt=sc.run.dt, device=device or sc.run.device, force_dt=sc.run.force_dt,
-                     skin=sc.run.skin, seed=sc.run.seed, output_interval=interval, sort_every=sc.run.sort_every)
+                     skin=sc.run.skin, seed=sc.run.seed, output_interval=interval, sort_every=sc.run.sort_every,
+                     threads=sc.run.threads)
     (out_dir / "scenario.toml").write_text(sc.text, encoding="utf-8")
     log(f"  {path.name}{' (quick)' if modify else ''}: up to {sc.scene.capacity} particles, dt = {sim.dt:.3g} s, "
         f"until {sc.run.end_time:g} s -> {out_dir}")
