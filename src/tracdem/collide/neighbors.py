@@ -76,6 +76,19 @@ def scatter_cells(
     cell_particles[cell_start[c] + slot] = i
 
 
+@wp.func
+def sort_segment(a: wp.array(dtype=wp.int32), start: int, count: int):
+    """Sort a[start : start + count] in increasing order in place (insertion sort: the segments here, a cell's
+    particles, a particle's incoming pairs or wall rows, hold a handful of entries)."""
+    for m in range(start + 1, start + count):
+        v = a[m]
+        b = m - 1
+        while b >= start and a[b] > v:
+            a[b + 1] = a[b]
+            b -= 1
+        a[b + 1] = v
+
+
 @wp.kernel
 def sort_cells(cell_start: wp.array(dtype=wp.int32), cell_count: wp.array(dtype=wp.int32),
                cell_particles: wp.array(dtype=wp.int32)):
@@ -83,14 +96,7 @@ def sort_cells(cell_start: wp.array(dtype=wp.int32), cell_count: wp.array(dtype=
     fill a cell in any order on a GPU, and the order of the pairs in a row, so the order of a particle's sums,
     must not depend on it (on the CPU the scatter is one serial launch: already in order)."""
     c = wp.tid()
-    a0 = cell_start[c]
-    for a in range(a0 + 1, a0 + cell_count[c]):
-        v = cell_particles[a]
-        b = a - 1
-        while b >= a0 and cell_particles[b] > v:
-            cell_particles[b + 1] = cell_particles[b]
-            b -= 1
-        cell_particles[b + 1] = v
+    sort_segment(cell_particles, cell_start[c], cell_count[c])
 
 
 @wp.kernel
@@ -206,14 +212,7 @@ def sort_incoming(in_start: wp.array(dtype=wp.int32), in_count: wp.array(dtype=w
     """Each particle's incoming pair slots in increasing order (insertion sort: a handful each): the order in
     which the gather sums them, the same for any thread count and on any device."""
     j = wp.tid() + offset
-    a0 = in_start[j]
-    for a in range(a0 + 1, a0 + in_count[j]):
-        v = in_slot[a]
-        b = a - 1
-        while b >= a0 and in_slot[b] > v:
-            in_slot[b + 1] = in_slot[b]
-            b -= 1
-        in_slot[b + 1] = v
+    sort_segment(in_slot, in_start[j], in_count[j])
 
 
 @wp.kernel

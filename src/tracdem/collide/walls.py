@@ -43,6 +43,7 @@ import numpy as np
 import warp as wp
 
 from tracdem.collide.geometry import closest_point_polygon
+from tracdem.collide.neighbors import sort_segment
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.walls.motion import Motions, to_wall
 
@@ -276,14 +277,7 @@ def build_wall_rows(
     if fill == 0:
         row_count[i] = n
         return
-    # sort the row by primitive (insertion sort: a particle has a handful of rows)
-    for a in range(base + 1, base + n):
-        v = row_prim[a]
-        b = a - 1
-        while b >= base and row_prim[b] > v:
-            row_prim[b + 1] = row_prim[b]
-            b -= 1
-        row_prim[b + 1] = v
+    sort_segment(row_prim, base, n)  # the row by primitive: a patch's rows consecutive
     # histories: per patch, on its head row; each row's patch and plane (n, n . point), read in order by the
     # contact kernel before any triangle's own data (those are scattered in memory)
     zv = Vec3(Real(0.0), Real(0.0), Real(0.0))
