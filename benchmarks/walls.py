@@ -59,7 +59,7 @@ def bench_box(n: int, rounds: int, steps: int, log=print) -> dict:
             sc.walls.clear()
             v, t = box_mesh(length, top)
             sc.add_mesh(v, triangles=t, name="box")
-        sims[kind] = Simulation(sc, dt=bed.DT, skin=bed.SKIN)
+        sims[kind] = Simulation(sc, dt=bed.DT, skin=bed.SKIN, threads=1)
         sims[kind].step(200)  # compile, build, warm
     times = {k: [] for k in sims}
     for r in range(rounds):
@@ -119,7 +119,7 @@ def bench_hopper(n: int, settle: float, steps: int, log=print) -> dict:
             else:
                 cached = False
     t0 = time.perf_counter()
-    sim = Simulation(sc, dt=2e-5, skin=0.2 * radius)
+    sim = Simulation(sc, dt=2e-5, skin=0.2 * radius, threads=1)  # the phases of a one-thread step
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim.step(int(round((0.02 if cached else settle) / sim.dt)))
