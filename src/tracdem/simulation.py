@@ -204,16 +204,16 @@ class Simulation:
             raise TimeStepError("simulation.dt", f"{dt:.4g} s is above the stability limit {limit:.4g} s from the "
                                 f"{why}; use dt = 'auto' ({auto:.4g} s) or force it (--force-dt)")
         self.dt = dt
+        self.seed = int(seed)
+        self.max_speed = float(max_speed)
+        self.model = Model(scene, self.device, seed=self.seed)
         try:
             #: CPU threads the step's kernels are split over (``tracdem.engine.threads``): results do not depend on it
-            self.threads = thread_count(threads, self.device)
+            self.threads = thread_count(threads, self.device, self.model.capacity, self.model.polyhedra)
         except ValueError as e:
             raise ScenarioError("simulation.threads", str(e)) from None
         self._pool = ThreadPool(self.threads) if self.threads > 1 else None
         self._ranges: dict[str, list] = {}
-        self.seed = int(seed)
-        self.max_speed = float(max_speed)
-        self.model = Model(scene, self.device, seed=self.seed)
         #: the contact kernels write force slots summed by the gather (threads, GPU, polyhedra), else add directly
         self._slots = engine_step.uses_slots(self.model, self.threads, self.device)
         self.capacity = self.model.capacity

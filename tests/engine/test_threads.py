@@ -102,6 +102,9 @@ def test_resume_on_another_thread_count_is_the_same_run(tmp_path: Path, device):
 def test_thread_count_sources(monkeypatch):
     monkeypatch.delenv("TRACDEM_THREADS", raising=False)
     assert thread_count(None, "cpu") == available_cores()
+    assert thread_count(None, "cpu", particles=100) == 1  # a small scene: one thread by default
+    assert thread_count(None, "cpu", particles=10**6) == available_cores()
+    assert thread_count(3, "cpu", particles=100) == 3  # asked for: as asked
     monkeypatch.setenv("TRACDEM_THREADS", "3")
     assert thread_count(None, "cpu") == 3
     assert thread_count(2, "cpu") == 2  # the argument (scenario, --threads) over the environment

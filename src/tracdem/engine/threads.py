@@ -16,7 +16,8 @@ same thread). The main thread takes the first range of each phase itself.
 
 ``threads`` comes from ``Simulation(threads=...)``, ``simulation.threads`` in a scenario, ``--threads`` on the
 command line, or the environment variable ``TRACDEM_THREADS``; the default is the number of cores this process
-may use (``os.sched_getaffinity``). T = 1 launches each kernel once (and replays a plain step as one captured
+may use (``os.sched_getaffinity``), but no more than one thread per 2,000 spheres (50 polyhedra): below that a
+range's launch costs more than its work. T = 1 launches each kernel once (and replays a plain step as one captured
 graph). On CUDA the kernels run once over all indices: the GPU is parallel already.
 """
 
@@ -40,12 +41,24 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def thread_count(threads: int | str | None, device) -> int:
-    """The thread count to use: ``threads`` if given, else ``$TRACDEM_THREADS``, else the available cores; 1 on
-    CUDA. Raises ValueError for a count that is not a positive integer (the caller names the field)."""
+#: the default thread count leaves out threads that would get less work than this each (particles of a sphere
+#: scene, of a polyhedron scene): a range's launch costs about 10 us, a sphere's contacts about 0.3 us a step
+MIN_PER_THREAD = {"spheres": 2000, "polyhedra": 50}
+
+
+def thread_count(threads: int | str | None, device, particles: int | None = None, polyhedra: bool = False) -> int:
+    """The thread count to use: ``threads`` if given, else ``$TRACDEM_THREADS``, else the available cores, then
+    no more than one thread per ``MIN_PER_THREAD`` particles (a small scene runs faster on one); 1 on CUDA.
+    Raises ValueError for a count that is not a positive integer (the caller names the field)."""
     if threads is None:
         env = os.environ.get(ENV)
-        threads = env if env not in (None, "") else available_cores()
+        if env not in (None, ""):
+            threads = env
+        else:
+            threads = available_cores()
+            if particles is not None:
+                per = MIN_PER_THREAD["polyhedra" if polyhedra else "spheres"]
+                threads = max(1, min(threads, int(particles) // per))
     try:
         t = int(threads)
         if isinstance(threads, float) and threads != t:
