@@ -492,7 +492,8 @@ class Simulation:
             launches = self._force_launches(False)
             contacts = [e for e in launches if e[0][0] != "gather"]
             gather = [e for e in launches if e[0][0] == "gather"]
-            self._threaded([contacts, gather + [self._integrate_launch()]])
+            # the gather inside the integrator: one pass over the particles (the same sums, the same bits)
+            self._threaded([contacts, [self._integrate_launch(gather=bool(gather))]])
             self._recorded = False
             self._after_integrate()
             return
@@ -507,8 +508,9 @@ class Simulation:
     def _force_launches(self, record: bool) -> list:
         return engine_step.contact_launches(self.model, self.state, self.contacts, self.dt, record, self._slots)
 
-    def _integrate_launch(self):
-        return engine_step.integrate_launch(self.model, self.state, self.dt, self.skin, self.max_speed)
+    def _integrate_launch(self, gather: bool = False):
+        return engine_step.integrate_launch(self.model, self.state, self.contacts, self.dt, self.skin,
+                                            self.max_speed, gather)
 
     def _compute_forces(self, record: bool) -> None:
         if self._forces_done:

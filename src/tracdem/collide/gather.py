@@ -24,6 +24,29 @@ from tracdem.core.types import Real, Vec3
 wp.set_module_options({"enable_backward": False})
 
 
+@wp.func
+def gathered(j: int, in_start: wp.array(dtype=wp.int32), in_count: wp.array(dtype=wp.int32),
+             pair_f: wp.array(dtype=Vec3), pair_t: wp.array(dtype=Vec3), pair_on: wp.array(dtype=wp.int8),
+             own_f: wp.array(dtype=Vec3), own_t: wp.array(dtype=Vec3), walls_apart: int,
+             wall_count: wp.array(dtype=wp.int32), wall_f: wp.array(dtype=Vec3), wall_t: wp.array(dtype=Vec3)):
+    """The force and torque (N, N m) of particle j from its slots, in the fixed order (the module docstring)."""
+    zero = Real(0.0)
+    f = Vec3(zero, zero, zero)
+    t = Vec3(zero, zero, zero)
+    a0 = in_start[j]
+    for a in range(a0, a0 + in_count[j]):  # j's incoming list, read in order
+        if pair_on[a] != wp.int8(0):
+            f = f + pair_f[a]
+            t = t + pair_t[a]
+    f = f + own_f[j]
+    t = t + own_t[j]
+    if walls_apart != 0:
+        if wall_count[j] > 0:
+            f = f + wall_f[j]
+            t = t + wall_t[j]
+    return f, t
+
+
 @wp.kernel
 def gather_forces(
     active: wp.array(dtype=wp.int32),
@@ -47,19 +70,7 @@ def gather_forces(
     j = wp.tid() + offset
     if active[j] == 0:
         return
-    zero = Real(0.0)
-    f = Vec3(zero, zero, zero)
-    t = Vec3(zero, zero, zero)
-    a0 = in_start[j]
-    for a in range(a0, a0 + in_count[j]):  # j's incoming list, read in order
-        if pair_on[a] != wp.int8(0):
-            f = f + pair_f[a]
-            t = t + pair_t[a]
-    f = f + own_f[j]
-    t = t + own_t[j]
-    if walls_apart != 0:
-        if wall_count[j] > 0:
-            f = f + wall_f[j]
-            t = t + wall_t[j]
+    f, t = gathered(j, in_start, in_count, pair_f, pair_t, pair_on, own_f, own_t, walls_apart, wall_count, wall_f,
+                    wall_t)
     force[j] = f
     torque[j] = t

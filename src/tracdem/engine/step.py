@@ -26,7 +26,7 @@ from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS
 from tracdem.engine.contacts import Contacts
 from tracdem.engine.model import PARTICLE_ARRAYS, Model
 from tracdem.engine.state import State
-from tracdem.integrate.rigid import integrate_bodies
+from tracdem.integrate.rigid import INTEGRATE
 from tracdem.walls.motion import move_walls
 
 Launch = tuple[object, Callable[[], tuple]]
@@ -132,16 +132,21 @@ def _gather(model: Model, state: State, contacts: Contacts):
     return gather_forces, bind(gather_forces, arrays(model, state, contacts)), []
 
 
-def integrate_launch(model: Model, state: State, dt: float, skin: float, max_speed: float) -> Launch:
+def integrate_launch(model: Model, state: State, contacts: Contacts, dt: float, skin: float, max_speed: float,
+                     gather: bool = False) -> Launch:
     """The integrator: leapfrog over every active particle; flags a rebuild when a particle has moved more than
-    ``skin / 2`` since the list was built, and a blow-up beyond ``max_speed`` or the sanity box."""
+    ``skin / 2`` since the list was built, and a blow-up beyond ``max_speed`` or the sanity box. ``gather``: it
+    also sums the contacts' force slots itself (``tracdem.collide.gather``; the threads' plain steps), in place
+    of the gather launch."""
+    kernel = INTEGRATE[bool(gather)]
+
     def make():
-        values = arrays(model, state)
+        values = arrays(model, state, contacts)
         values.update(gravity=model.gravity, dt=dt, half_skin=0.5 * skin, max_speed=max_speed,
                       box_lo=model.sanity_lo, box_hi=model.sanity_hi)
-        return integrate_bodies, bind(integrate_bodies, values), []
+        return kernel, bind(kernel, values), []
 
-    return ("integrate", make)
+    return (("integrate", bool(gather)), make)
 
 
 def reorder(model: Model, state: State, contacts: Contacts) -> wp.array | None:
