@@ -44,7 +44,9 @@ def modules(include_polyhedra: bool) -> dict[str, object]:
     if include_polyhedra:
         for key, kernel in sorted(polyhedra.POLYHEDRON_CONTACTS.items()):
             out[f"polyhedron_contacts(small={key})"] = kernel.module
-    for m in (walls, motion, gather, neighbors, rigid, simulation):
+    for key, kernel in sorted(rigid.INTEGRATE.items()):
+        out[f"integrate_bodies(gather={key})"] = kernel.module
+    for m in (walls, motion, gather, neighbors, simulation):
         out[m.__name__] = m.__name__
     return out
 
