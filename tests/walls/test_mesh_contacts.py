@@ -108,24 +108,30 @@ def test_cube_at_rest_and_sliding_on_a_tessellated_floor_is_the_plane(device, fl
         np.testing.assert_allclose(cb.volume, ca.volume, rtol=1e-9)
 
 
+def _crease_scene(model: ContactModel, mesh: bool) -> Scene:
+    """No gravity; a floor y = 0 and a wall x = 0 meeting in a 90-degree crease along z: one mesh (normals into
+    the region x, y > 0), or two planes."""
+    sc = Scene(gravity=(0.0, 0.0, 0.0))
+    sc.add_material("glass", density=2500.0)
+    sc.particle_particle = sc.particle_wall = model
+    if mesh:
+        v = np.array([[0, 0, -L], [L, 0, -L], [L, 0, L], [0, 0, L], [0, L, -L], [0, L, L]], float)
+        sc.add_mesh(v, triangles=np.array([[0, 3, 2], [0, 2, 1], [0, 4, 5], [0, 5, 3]]))
+    else:
+        sc.add_plane((0, 0, 0), (0, 1, 0))
+        sc.add_plane((0, 0, 0), (1, 0, 0))
+    return sc
+
+
 def test_sphere_in_a_concave_crease_feels_two_faces(device):
     """A floor y = 0 and a wall x = 0 (one mesh, normals into the corner region x, y > 0): the sphere pressed
     into the crease gets the two planes' contacts, and nothing at the edge."""
     model = ContactModel(k_n=1e5, restitution=0.5, friction_static=0.3)
     d = 1e-4
     pos = [[R - d, R - d, 0.0]]
-    v = np.array([[0, 0, -L], [L, 0, -L], [L, 0, L], [0, 0, L], [0, L, -L], [0, L, L]], float)
-    tri = np.array([[0, 3, 2], [0, 2, 1], [0, 4, 5], [0, 5, 3]])
     res = []
     for mesh in (True, False):
-        sc = Scene(gravity=(0.0, 0.0, 0.0))
-        sc.add_material("glass", density=2500.0)
-        sc.particle_particle = sc.particle_wall = model
-        if mesh:
-            sc.add_mesh(v, triangles=tri)
-        else:
-            sc.add_plane((0, 0, 0), (0, 1, 0))
-            sc.add_plane((0, 0, 0), (1, 0, 0))
+        sc = _crease_scene(model, mesh)
         sc.add_spheres(pos, R, material="glass")
         res.append(Simulation(sc, dt=1e-5, device=device).frame().contacts)
     cm, cp = res
@@ -302,18 +308,9 @@ def test_cube_in_a_concave_crease_carries_both_contacts(device):
 
     side, d = 0.01, 2e-4
     model = ContactModel(model="volume", k_n=1e9, restitution=0.5, friction_static=0.3)
-    v = np.array([[0, 0, -L], [L, 0, -L], [L, 0, L], [0, 0, L], [0, L, -L], [0, L, L]], float)
-    tri = np.array([[0, 3, 2], [0, 2, 1], [0, 4, 5], [0, 5, 3]])
     res = []
     for mesh in (True, False):
-        sc = Scene(gravity=(0.0, 0.0, 0.0))
-        sc.add_material("glass", density=2500.0)
-        sc.particle_particle = sc.particle_wall = model
-        if mesh:
-            sc.add_mesh(v, triangles=tri)
-        else:
-            sc.add_plane((0, 0, 0), (0, 1, 0))
-            sc.add_plane((0, 0, 0), (1, 0, 0))
+        sc = _crease_scene(model, mesh)
         sc.add_polyhedra(ConvexPolyhedron.cube(side), [[0.5 * side - d, 0.5 * side - d, 0.0]], material="glass")
         res.append(Simulation(sc, dt=2e-6, device=device).frame().contacts)
     cm, cp = res
