@@ -36,7 +36,7 @@ def modules(include_polyhedra: bool) -> dict[str, object]:
         out[f"overlap(small={small})"] = _overlap_kernel(small).module
     # on CUDA the contact kernels always write force slots for the gather (the last key): those variants
     for key, kernel in sorted(spheres.SPHERE_CONTACTS.items()):
-        if key[-1]:
+        if key[-1] == spheres.SLOTS:
             out[f"sphere_contacts{key}"] = kernel.module
     for key, kernel in sorted(spheres.SPHERE_WALL_CONTACTS.items()):
         if key[-1]:

@@ -38,7 +38,7 @@ from tracdem.core.frame import Frame, ParticleFrame
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.engine import Contacts, Model, State
 from tracdem.engine import step as engine_step
-from tracdem.engine.threads import ThreadPool, balanced_ranges, record_ranges, thread_count
+from tracdem.engine.threads import ThreadPool, balanced_ranges, owned_ranges, record_ranges, thread_count
 from tracdem.integrate.timestep import time_step_limits
 from tracdem.scene.model import Scene
 from tracdem.walls.motion import MotionSchedule, move_walls
@@ -214,8 +214,8 @@ class Simulation:
             raise ScenarioError("simulation.threads", str(e)) from None
         self._pool = ThreadPool(self.threads) if self.threads > 1 else None
         self._ranges: dict[str, list] = {}
-        #: the contact kernels write force slots summed by the gather (threads, GPU, polyhedra), else add directly
-        self._slots = engine_step.uses_slots(self.model, self.threads, self.device)
+        #: how the contact kernels sum the forces (``engine.step.force_mode``: direct, owned ranges, or slots)
+        self._mode = engine_step.force_mode(self.model, self.threads, self.device)
         self.capacity = self.model.capacity
         self.skin = float(skin) if skin is not None else 0.2 * self.model.r_max
         if self.skin <= 0.0:
@@ -323,6 +323,8 @@ class Simulation:
             "walls": balanced_ranges(0.2 * act + self.contacts.walls.count.numpy() + light, self.threads),
             "particles": balanced_ranges(act + light, self.threads),
         }
+        if self._mode == "owned":
+            self._ranges.update(owned_ranges(self.contacts.nbr, self._ranges["pairs"]))
 
     def _split_commands(self, key, make) -> list:
         """The recorded commands of a split launch, one per thread's range (made anew after each list build)."""
@@ -331,7 +333,7 @@ class Simulation:
         if cmds is None:
             made = make()
             kernel, inputs, outputs = made[:3]
-            split = engine_step.split_of(key)
+            split = engine_step.split_of(key, self._mode)
             if split is None:
                 dim = made[3] if len(made) > 3 else self.capacity
                 cmds = [wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device,
@@ -350,7 +352,7 @@ class Simulation:
             split_cmds = []
             for key, make in phase:
                 cmds = self._split_commands(key, make)
-                if engine_step.split_of(key) is None:
+                if engine_step.split_of(key, self._mode) is None:
                     for c in cmds:
                         c.launch()
                 else:
@@ -361,11 +363,13 @@ class Simulation:
                 def job(t, lists=split_cmds):
                     def run():
                         for cmds in lists:
-                            if t < len(cmds):
+                            if t < len(cmds) and cmds[t] is not None:
                                 cmds[t].launch()
                     return run
 
-                self._pool.run([job(t) for t in range(n)])
+                # a job that has nothing to run is left out (the CROSS phase of the last range: none)
+                self._pool.run([job(t) for t in range(n)
+                                if any(t < len(c) and c[t] is not None for c in split_cmds)])
 
     def _insertion_step(self) -> bool:
         """Inlets are looked at on this step (every millisecond of simulated time)."""
@@ -489,11 +493,11 @@ class Simulation:
             self._insert_due()
             if self._needs_rebuild:
                 self._rebuild()
-            launches = self._force_launches(False)
-            contacts = [e for e in launches if e[0][0] != "gather"]
-            gather = [e for e in launches if e[0][0] == "gather"]
-            # the gather inside the integrator: one pass over the particles (the same sums, the same bits)
-            self._threaded([contacts, [self._integrate_launch(gather=bool(gather))]])
+            first, rest = self._phases(self._force_launches(False))
+            if self._mode == "owned":  # each thread integrates the particles whose sums it completed
+                self._threaded([first, rest + [self._integrate_launch()]])
+            else:  # the gather inside the integrator: one pass over the particles (the same sums, the same bits)
+                self._threaded([first, [self._integrate_launch(gather=bool(rest))]])
             self._recorded = False
             self._after_integrate()
             return
@@ -506,7 +510,16 @@ class Simulation:
         self._after_integrate()
 
     def _force_launches(self, record: bool) -> list:
-        return engine_step.contact_launches(self.model, self.state, self.contacts, self.dt, record, self._slots)
+        return engine_step.contact_launches(self.model, self.state, self.contacts, self.dt, record, self._mode)
+
+    def _phases(self, launches: list) -> tuple[list, list]:
+        """The force launches of a threaded step in its two phases (a barrier between): "owned", the walls' poses
+        and the crossing pairs, then the rest; "slots", the contact kernels, then the gather."""
+        if self._mode == "owned":
+            first = [e for e in launches if e[0][0] in engine_step.FIRST_PHASE]
+        else:
+            first = [e for e in launches if e[0][0] != "gather"]
+        return first, [e for e in launches if not any(e is f for f in first)]
 
     def _integrate_launch(self, gather: bool = False):
         return engine_step.integrate_launch(self.model, self.state, self.contacts, self.dt, self.skin,
@@ -519,9 +532,7 @@ class Simulation:
         if self._needs_rebuild:
             self._rebuild()
         if self._pool is not None:
-            launches = self._force_launches(record)
-            self._threaded([[e for e in launches if e[0][0] != "gather"],
-                            [e for e in launches if e[0][0] == "gather"]])
+            self._threaded(list(self._phases(self._force_launches(record))))
         else:
             for key, make in self._force_launches(record):
                 self._launch(key, make)

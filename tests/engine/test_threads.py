@@ -58,6 +58,35 @@ def test_spheres_with_walls_and_reordering_are_the_same_bits_for_any_thread_coun
         assert [s.threads for s in sims] == list(COUNTS)
 
 
+def test_contact_tables_are_the_same_bits_for_any_thread_count(device):
+    """The frames' contact records too: with threads, a pair crossing from one thread's range into a later one is
+    recorded by the first phase, the others by their own range's thread."""
+    def packed() -> Scene:  # a lattice of touching spheres (overlaps of 2 % of the diameter) on the floor
+        sc = Scene()
+        sc.add_material("g", density=2500.0)
+        sc.particle_particle = sc.particle_wall = ContactModel(k_n=1e4, restitution=0.5, friction_static=0.4,
+                                                               rolling_friction=0.02)
+        sc.add_box((0.0, 0.0, 0.0), (0.1, 0.4, 0.1))
+        g = 0.0051 + 0.0098 * np.arange(9)
+        pos = np.array([[x, y, z] for x in g for y in g for z in g])
+        sc.add_spheres(pos + np.random.default_rng(5).uniform(-1e-4, 1e-4, pos.shape), 0.005, material="g")
+        return sc
+
+    tables = []
+    for t in COUNTS:
+        sim = Simulation(packed(), device=device, threads=t, dt=1e-5)
+        sim.step(5)
+        frames = [sim.frame()]
+        sim.step(200)
+        frames.append(sim.frame())
+        tables.append([(f.contacts.i, f.contacts.j, f.contacts.point, f.contacts.force, f.contacts.area,
+                        f.particles.position) for f in frames])
+    assert len(tables[0][1][0]) > 100  # a bed's worth of contacts
+    for t, tab in zip(COUNTS[1:], tables[1:]):
+        for f_ref, f in zip(tables[0], tab):
+            assert all(np.array_equal(a, b) for a, b in zip(f_ref, f)), f"{t} threads record other contacts"
+
+
 def test_polyhedra_are_the_same_bits_for_any_thread_count(device):
     from tracdem.shapes.polyhedron import ConvexPolyhedron
 

@@ -74,3 +74,41 @@ def gather_forces(
                     wall_t)
     force[j] = f
     torque[j] = t
+
+
+@wp.kernel
+def gather_crossing(
+    active: wp.array(dtype=wp.int32),
+    pair_start: wp.array(dtype=wp.int32),
+    in_start: wp.array(dtype=wp.int32),
+    in_count: wp.array(dtype=wp.int32),
+    in_slot: wp.array(dtype=wp.int32),
+    pair_f: wp.array(dtype=Vec3),
+    pair_t: wp.array(dtype=Vec3),
+    pair_on: wp.array(dtype=wp.int8),
+    force: wp.array(dtype=Vec3),
+    torque: wp.array(dtype=Vec3),
+    offset: int,
+):
+    """The sums of particle j = tid + offset, in a thread's range [offset, hi) of a threaded sphere step, started
+    with its incoming pairs from the rows before the range (written to their slots by the CROSS phase of the
+    earlier ranges: ``tracdem.collide.spheres``), in increasing slot order: the first terms of the fixed order,
+    so that the OWNED phase, adding the range's own pairs to the sums as one thread does, ends with the same
+    bits. The incoming list is sorted by slot and the rows are stored in particle order, so these pairs are the
+    list's first entries, those with a slot below ``pair_start[offset]``."""
+    j = wp.tid() + offset
+    if active[j] == 0:
+        return
+    zero = Real(0.0)
+    f = Vec3(zero, zero, zero)
+    t = Vec3(zero, zero, zero)
+    first = pair_start[offset]
+    a0 = in_start[j]
+    for a in range(a0, a0 + in_count[j]):
+        if in_slot[a] >= first:
+            break
+        if pair_on[a] != wp.int8(0):
+            f = f + pair_f[a]
+            t = t + pair_t[a]
+    force[j] = f
+    torque[j] = t

@@ -8,7 +8,8 @@ kernel only gathers, calls them and scatters. Data flows one way: the model and 
 each contact is updated in place, forces and torques are accumulated into the state's accumulators.
 
 ``sphere_contacts``: one thread per particle i walks its row of the half list (j > i); i's sums are kept in
-registers and added once, j's are added atomically. ``rolling == 0`` (no contact set has rolling resistance)
+registers and added once, j's are added to (DIRECT, OWNED) or written to the pair's slot (SLOTS, CROSS: the
+force modes, ``tracdem.engine.step.force_mode``). ``rolling == 0`` (no contact set has rolling resistance)
 skips the rolling-history traffic; the ``linear`` variant (one material, linear law, no rolling resistance) calls
 ``linear_contact_law`` on the one parameter set without a lookup per pair.
 
@@ -95,8 +96,17 @@ def rolling_inertia(p: ContactParams, inertia: wp.array(dtype=Vec3), i_min: Real
     return i_eff
 
 
+#: how a pair kernel hands its forces on: DIRECT adds them to the sums (one CPU thread: a serial loop); SLOTS
+#: writes every pair's force on j to its slot and i's row sums to ``own_f`` (the gather adds them: a GPU);
+#: CROSS and OWNED are the two phases of a thread's particle range [offset, hi) on several CPU threads: CROSS
+#: computes only the range's pairs whose j lies beyond it (their slots, and i's part in ``pair_ti``), OWNED the
+#: pairs inside the range, adding to the sums as DIRECT does and taking the crossing pairs' parts from their slots
+DIRECT, SLOTS, CROSS, OWNED = 0, 1, 2, 3
+
+
 def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bool, cohesive_flag: bool,
-                          slots_flag: bool):
+                          mode: int):
+    slots_flag = mode == SLOTS or mode == CROSS  # the pair's force on j goes to its slot
     @wp.kernel(module="unique")
     def sphere_contacts(
         # model
@@ -127,8 +137,10 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         in_pos: wp.array(dtype=wp.int32),
         own_f: wp.array(dtype=Vec3),
         own_t: wp.array(dtype=Vec3),
+        pair_ti: wp.array(dtype=Vec3),
         offset: int,
-        # one thread (slots_flag False): j's sums added to the accumulators directly (a serial loop)
+        hi: int,
+        # DIRECT, OWNED: the sums, added to directly (a serial loop over the thread's range)
         force: wp.array(dtype=Vec3),
         torque: wp.array(dtype=Vec3),
     ):
@@ -150,6 +162,16 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
         s0 = pair_start[i]
         for k in range(s0, s0 + pair_count[i]):
             j = pair_j[k]
+            if wp.static(mode == CROSS):
+                if j < hi:
+                    continue  # inside the range: the OWNED phase's
+            if wp.static(mode == OWNED):
+                if j >= hi:  # beyond the range: computed by the CROSS phase, i's part taken from its slots
+                    m_out = in_pos[k]
+                    if pair_on[m_out] != wp.int8(0):
+                        f_i = f_i - pair_f[m_out]
+                        t_i = t_i - pair_ti[k]
+                    continue
             dx = pos[j] - xi
             rj = radius[j]
             dist2 = wp.length_sq(dx)
@@ -188,8 +210,11 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 else:
                     wp.atomic_add(force, j, f)
                     wp.atomic_add(torque, j, wp.cross(arm_j, f))
+                t_ik = wp.cross(arm_i, f)  # the torque on i is minus this
+                if wp.static(mode == CROSS):
+                    pair_ti[k] = t_ik
                 f_i = f_i - f
-                t_i = t_i - wp.cross(arm_i, f)
+                t_i = t_i - t_ik
                 if wp.static(record_flag):
                     write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
                                  sphere_contact_area(p_same, h_i, ri, d, r_star), f)
@@ -220,15 +245,18 @@ def _make_sphere_contacts(record_flag: bool, rolling_flag: bool, linear_flag: bo
                 else:
                     wp.atomic_add(force, j, f)
                     wp.atomic_add(torque, j, t_j)
+                t_ik = wp.cross(arm_i, f) + m_roll  # the torque on i is minus this
+                if wp.static(mode == CROSS):
+                    pair_ti[k] = t_ik
                 f_i = f_i - f
-                t_i = t_i - wp.cross(arm_i, f) - m_roll
+                t_i = t_i - t_ik
                 if wp.static(record_flag):
                     write_record(pair_rec, k, xi + arm_i, n, d, lens_volume(ri, rj, dist),
                                  sphere_contact_area(p, h_i, ri, d, r_star), f)
-        if wp.static(slots_flag):
+        if wp.static(mode == SLOTS):
             own_f[i] = f_i
             own_t[i] = t_i
-        else:
+        if wp.static(mode == DIRECT or mode == OWNED):
             wp.atomic_add(force, i, f_i)
             wp.atomic_add(torque, i, t_i)
 
@@ -429,9 +457,9 @@ def _make_sphere_wall_contacts(record_flag: bool, linear_flag: bool, cohesive_fl
 #: the compiled pair variants, keyed by (record, rolling, linear): the hot path carries no record or rolling
 #: branches, and ``linear`` (one material, a linear particle-particle set, no rolling resistance anywhere) calls
 #: ``linear_contact_law`` with the one parameter set for every pair (about a fifth of the pair loop's cost)
-SPHERE_CONTACTS = {(r, o, lin, c, sl): _make_sphere_contacts(r, o, lin, c, sl) for r in (False, True)
-                   for o in (False, True) for lin in (False, True) for c in (False, True) for sl in (False, True)
-                   if not (o and lin) and not (lin and c)}
+SPHERE_CONTACTS = {(r, o, lin, c, mode): _make_sphere_contacts(r, o, lin, c, mode) for r in (False, True)
+                   for o in (False, True) for lin in (False, True) for c in (False, True)
+                   for mode in (DIRECT, SLOTS, CROSS, OWNED) if not (o and lin) and not (lin and c)}
 
 #: the compiled wall variants, keyed by (record, linear): ``linear`` (every particle-wall set linear, no rolling
 #: resistance anywhere) calls ``linear_contact_law`` and keeps no rolling history

@@ -52,6 +52,7 @@ class Contacts:
         z = lambda n: wp.zeros(max(1, n), dtype=Vec3, device=device)  # noqa: E731
         self.pair_f, self.pair_t = z(self.nbr.pair_capacity), z(self.nbr.pair_capacity)
         self.pair_on = wp.zeros(max(1, self.nbr.pair_capacity), dtype=wp.int8, device=device)
+        self.pair_ti = z(self.nbr.pair_capacity)  # a crossing pair's torque part on i (threaded sphere steps)
         self.own_f, self.own_t = z(self.capacity), z(self.capacity)
         self.wall_f, self.wall_t = z(self.capacity), z(self.capacity)
 
@@ -64,6 +65,7 @@ class Contacts:
             self.pair_f = wp.zeros(self.nbr.pair_capacity, dtype=Vec3, device=self.device)
             self.pair_t = wp.zeros(self.nbr.pair_capacity, dtype=Vec3, device=self.device)
             self.pair_on = wp.zeros(self.nbr.pair_capacity, dtype=wp.int8, device=self.device)
+            self.pair_ti = wp.zeros(self.nbr.pair_capacity, dtype=Vec3, device=self.device)
         if self.wall_rec.flag.shape[0] < self.walls.row_capacity:
             self.wall_rec = records(self.walls.row_capacity, self.device)
             self.wall_kind = wp.zeros(self.walls.row_capacity, dtype=wp.int8, device=self.device)

@@ -2,10 +2,11 @@
 
     (between steps, when due) reorder -> rebuild: neighbour list, wall rows, record capacity
     move_walls (moving walls only): each wall's pose at the step's time, an exact function of time
-    contact kernels: pair geometry -> contact law -> each pair's force and torque into its own slot, each
-                     particle's sums over its own row (and walls) into its own (spheres: pairs, then walls;
-                     polyhedra and mixed scenes: one kernel for pairs and walls, dispatched per pair type)
-    gather_forces:   each particle's force and torque, its slots summed in a fixed order (no atomics)
+    contact kernels: pair geometry -> contact law -> the forces and torques summed in one fixed order (spheres:
+                     pairs, then walls; polyhedra and mixed scenes: one kernel for pairs and walls, dispatched
+                     per pair type); how, is the force mode (``force_mode``): directly, by threads that own
+                     ranges of particles, or through each pair's slot and
+    gather_forces:   each particle's force and torque, its slots summed in the fixed order (no atomics)
     integrate_bodies: leapfrog translation and rotation; raises the rebuild / blow-up flags
 
 ``contact_launches`` and ``integrate_launch`` return ``(key, make)`` entries, ``make()`` giving
@@ -20,9 +21,9 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
-from tracdem.collide.gather import gather_forces
+from tracdem.collide.gather import gather_crossing, gather_forces
 from tracdem.collide.polyhedra import POLYHEDRON_CONTACTS
-from tracdem.collide.spheres import SPHERE_CONTACTS, SPHERE_WALL_CONTACTS
+from tracdem.collide.spheres import CROSS, DIRECT, OWNED, SLOTS, SPHERE_CONTACTS, SPHERE_WALL_CONTACTS
 from tracdem.engine.contacts import Contacts
 from tracdem.engine.model import PARTICLE_ARRAYS, Model
 from tracdem.engine.state import State
@@ -32,12 +33,26 @@ from tracdem.walls.motion import move_walls
 Launch = tuple[object, Callable[[], tuple]]
 
 #: how each launch of a step is split over threads (``tracdem.engine.threads``): by list pairs, by wall rows, by
-#: particles; None: one launch (tiny, or with atomics)
-SPLIT = {"move_walls": None, "forces": "pairs", "walls": "walls", "gather": "particles", "integrate": "particles"}
+#: particles; None: one launch (tiny, or with atomics). "crossing", "initial": the parts of the pair ranges that
+#: hold pairs crossing into a later range, that receive pairs from an earlier one (``threads.owned_ranges``)
+SPLIT = {"move_walls": None, "forces": "pairs", "walls": "walls", "gather": "particles", "integrate": "particles",
+         "cross": "crossing", "init": "initial"}
+
+#: the force modes of a step (``force_mode``)
+MODES = ("direct", "slots", "owned")
+
+#: the launches of an "owned" step's first phase (the rest follow after a barrier)
+FIRST_PHASE = ("move_walls", "cross")
 
 
-def split_of(key) -> str | None:
-    return SPLIT[key[0] if isinstance(key, tuple) else key]
+def split_of(key, mode: str = "slots") -> str | None:
+    """The ranges a split launch runs over; in an "owned" step every split launch after the first phase runs over
+    the pair ranges, so that a thread integrates the particles whose sums it completed."""
+    name = key[0] if isinstance(key, tuple) else key
+    split = SPLIT[name]
+    if mode == "owned" and split is not None and name not in ("cross", "init"):
+        return "pairs"
+    return split
 
 
 def bind(kernel, values: dict) -> list:
@@ -58,7 +73,7 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
     list, the wall rows and the records."""
     out = {name: getattr(model, name) for name in PARTICLE_ARRAYS}
     out.update({f.name: getattr(state, f.name) for f in state.FIELDS})
-    out.update(offset=0, flags=state.flags, clock=state.clock, n_materials=model.n_materials, walls=model.walls,
+    out.update(offset=0, hi=state.capacity, flags=state.flags, clock=state.clock, n_materials=model.n_materials, walls=model.walls,
                motion=model.motion, table=model.shape_table, touch=model.params.touch, rolling=int(model.rolling))
     if contacts is not None:
         nbr, c = contacts.nbr, contacts
@@ -68,14 +83,15 @@ def arrays(model: Model, state: State, contacts: Contacts | None = None) -> dict
                    wall_patch=rows.patch, wall_plane=rows.plane,
                    wall_hist=rows.hist, wall_rhist=rows.rhist, pair_rec=c.pair_rec, wall_rec=c.wall_rec,
                    pair_kind_out=c.pair_kind, wall_kind_out=c.wall_kind, wall_prim_out=c.wall_prim,
-                   pair_f=c.pair_f, pair_t=c.pair_t, pair_on=c.pair_on, own_f=c.own_f, own_t=c.own_t, wall_f=c.wall_f,
-                   wall_t=c.wall_t, in_start=nbr.in_start, in_count=nbr.in_count, in_pos=nbr.in_pos,
+                   pair_f=c.pair_f, pair_t=c.pair_t, pair_on=c.pair_on, pair_ti=c.pair_ti, own_f=c.own_f, own_t=c.own_t, wall_f=c.wall_f,
+                   wall_t=c.wall_t, in_start=nbr.in_start, in_count=nbr.in_count, in_pos=nbr.in_pos, in_slot=nbr.in_slot,
                    walls_apart=int(bool(model.n_walls) and not model.polyhedra))
     return out
 
 
-def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bool, slots: bool):
-    """The contact kernel of the particle pairs (and, for polyhedra and mixed scenes, of the walls)."""
+def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bool, mode: int):
+    """The contact kernel of the particle pairs (and, for polyhedra and mixed scenes, of the walls); ``mode``: the
+    sphere kernel's (``tracdem.collide.spheres``: DIRECT, SLOTS, CROSS, OWNED)."""
     m = model
     tables = m.params.tables
     values = arrays(model, state, contacts)
@@ -85,7 +101,7 @@ def _pairs(model: Model, state: State, contacts: Contacts, dt: float, record: bo
         values.update(pp=tables["polyhedron-polyhedron"], pw=tables["polyhedron-wall"], pp_ss=tables["sphere-sphere"],
                       pp_sp=tables["sphere-polyhedron"], pw_s=tables["sphere-wall"])
     else:
-        kernel = SPHERE_CONTACTS[(bool(record), m.rolling, m.linear_pairs, m.cohesive, bool(slots))]
+        kernel = SPHERE_CONTACTS[(bool(record), m.rolling, m.linear_pairs, m.cohesive, mode)]
         values.update(pp=tables["sphere-sphere"])
     return kernel, bind(kernel, values), []
 
@@ -104,28 +120,47 @@ def _move_walls(model: Model, state: State, dt: float):
     return move_walls, bind(move_walls, dict(arrays(model, state), dt=dt)), [], model.n_walls
 
 
-def uses_slots(model: Model, threads: int, device) -> bool:
-    """Whether the contact kernels write force slots for the gather (several threads, a GPU, polyhedra) or, on
-    one CPU thread, add to the accumulators directly: a serial loop, so the same order and the same bits as
-    the gather, without its pass (20 % of a settled sphere bed's step: benchmarks/README.md)."""
-    return bool(model.polyhedra or threads > 1 or not wp.get_device(device).is_cpu)
+def force_mode(model: Model, threads: int, device) -> str:
+    """How the contact kernels sum the forces, each way in the same fixed order (so with the same bits):
+
+    - "direct": one CPU thread, sphere scenes: the kernels add to the sums in a serial loop, no gather;
+    - "owned": several CPU threads, sphere scenes: each thread owns a range of particles; a first phase
+      computes the pairs that cross into a later range (to their slots), then each thread adds its range's pairs
+      to the sums directly, after the crossing pairs' parts, and integrates its range (no gather, no slots for
+      the pairs inside a range: the slots' memory traffic cost a third of a sphere step);
+    - "slots": a GPU, or polyhedra: every pair's force to its slot, summed by the gather (a polyhedron pair's
+      clipping dwarfs its slot)."""
+    if model.polyhedra or not wp.get_device(device).is_cpu:
+        return "slots"
+    return "owned" if threads > 1 else "direct"
 
 
 def contact_launches(model: Model, state: State, contacts: Contacts, dt: float, record: bool,
-                     slots: bool = True) -> list[Launch]:
+                     mode: str = "slots") -> list[Launch]:
     """The launches of a step before the integrator, in order: the walls' poses (when a wall moves), the contact
     kernel, and for sphere scenes with walls the sphere-wall kernel (polyhedra and mixed scenes meet the walls
-    in their contact kernel), and with ``slots`` (``uses_slots``) the gather. ``make()`` may return a fourth value, the launch's dimension (default: one thread
-    per particle slot)."""
+    in their contact kernel); "slots" (``force_mode``) ends with the gather, "owned" starts with the crossing
+    pairs (``FIRST_PHASE``, then a barrier) and the sums' first terms (``gather_crossing``). ``make()`` may
+    return a fourth value, the launch's dimension (default: one thread per particle slot)."""
+    if mode not in MODES:
+        raise ValueError(f"force mode {mode!r} is not one of {MODES}")
     out: list[Launch] = []
     if model.moving_walls:
         out.append((("move_walls",), lambda: _move_walls(model, state, dt)))
-    out.append((("forces", record), lambda: _pairs(model, state, contacts, dt, record, slots)))
+    pair_mode = {"direct": DIRECT, "slots": SLOTS, "owned": OWNED}[mode]
+    if mode == "owned":
+        out.append((("cross", record), lambda: _pairs(model, state, contacts, dt, record, CROSS)))
+        out.append((("init",), lambda: _init(model, state, contacts)))
+    out.append((("forces", record), lambda: _pairs(model, state, contacts, dt, record, pair_mode)))
     if model.n_walls and not model.polyhedra:
-        out.append((("walls", record), lambda: _walls(model, state, contacts, dt, record, slots)))
-    if slots:
+        out.append((("walls", record), lambda: _walls(model, state, contacts, dt, record, mode == "slots")))
+    if mode == "slots":
         out.append((("gather",), lambda: _gather(model, state, contacts)))
     return out
+
+
+def _init(model: Model, state: State, contacts: Contacts):
+    return gather_crossing, bind(gather_crossing, arrays(model, state, contacts)), []
 
 
 def _gather(model: Model, state: State, contacts: Contacts):

@@ -2,17 +2,20 @@
 
 Warp runs a CPU kernel as one serial loop, but its launches are ctypes calls that release the GIL: T launches of
 one kernel over disjoint index ranges, from T Python threads, run in parallel. Each kernel that may be split
-takes an ``offset`` argument (its index is ``wp.tid() + offset``) and writes only rows of its own range (the
-contact kernels write each pair's force to the pair's slot and each particle's sums to its own slots; the
-gather sums them in a fixed order: ``tracdem.collide.gather``), so no two threads write the same memory and the
-results are bitwise the same for any T. Kernels with atomics (the cell binning, the incoming lists' counts, the
-scans) stay single launches.
+takes an ``offset`` argument (its index is ``wp.tid() + offset``) and writes only rows of its own range, so no
+two threads write the same memory, and each particle's force is summed in one fixed order, so the results are
+bitwise the same for any T (``tracdem.engine.step.force_mode``). Kernels with atomics (the cell binning, the
+incoming lists' counts, the scans) stay single launches.
+
+Sphere scenes ("owned"): thread t owns the particles of range t. A step is two phases: the pairs crossing from a
+range into a later one (``owned_ranges``: about a layer of cells), a barrier, then each thread its range's sums
+(the crossing pairs it receives, its own pairs, its walls) and its particles' integration. Polyhedra ("slots"):
+(contact kernels, each pair to its slot) | (the gather, then the integrator, on the same ranges).
 
 Ranges are balanced by work: the pair kernel's by list pairs (each particle weighs 1 + its row of the half
-list), the wall kernel's by wall rows, the gather's and the integrator's by particles; they are made at each list
-build (between steps, where the host may read the list's counts). A step is two phases with a barrier each:
-(contact kernels) | (gather, then the integrator, on the same ranges: a particle's gathered force is read by the
-same thread). The main thread takes the first range of each phase itself.
+list), the wall kernel's by wall rows, the gather's and the integrator's by particles (all by the pair ranges in
+an "owned" step); they are made at each list build (between steps, where the host may read the list). The main
+thread takes the first range of each phase itself.
 
 ``threads`` comes from ``Simulation(threads=...)``, ``simulation.threads`` in a scenario, ``--threads`` on the
 command line, or the environment variable ``TRACDEM_THREADS``; the default is the number of cores this process
@@ -83,6 +86,28 @@ def balanced_ranges(weights: np.ndarray, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
+def owned_ranges(nbr, pairs: list[tuple[int, int]]) -> dict[str, list[tuple[int, int]]]:
+    """For a threaded sphere step ("owned": ``tracdem.engine.step.force_mode``) over the particle ranges ``pairs``:
+    "crossing", for each range [a, b) whose rows hold pairs (i, j) with j >= b, the part [c, b) from the first
+    such row (the CROSS phase runs over it, ``hi`` = b); "initial", for each range [a, b) that receives such pairs
+    from earlier rows, the part [a, e) up to the last particle receiving one (its sums start there,
+    ``gather_crossing``; the others' are zero, as the integrator left them). With particles stored in cell order,
+    both are about one layer of cells. Read from the list on the host, at each list build."""
+    count = nbr.count.numpy()
+    n = count.shape[0]
+    total = int(nbr.total_pairs)
+    pj = nbr.j.numpy()[:total]
+    pi = np.repeat(np.arange(n, dtype=np.int64), count[:n])[:total]  # the rows are stored in particle order
+    crossing, initial = [], []
+    for a, b in pairs:  # an empty range (b, b), (a, a) where there is none: range t stays thread t's
+        lo, hi = np.searchsorted(pi, a), np.searchsorted(pi, b)
+        out = pj[lo:hi] >= b
+        crossing.append((int(pi[lo:hi][out].min()), b) if out.any() else (b, b))
+        into = (pj[:lo] >= a) & (pj[:lo] < b)
+        initial.append((a, int(pj[:lo][into].max()) + 1) if into.any() else (a, a))
+    return {"crossing": crossing, "initial": initial}
+
+
 class ThreadPool:
     """T - 1 worker threads and the main thread running the ranges of one phase at a time."""
 
@@ -118,13 +143,20 @@ class ThreadPool:
 
 
 def record_ranges(kernel, inputs: list, outputs: list, ranges: list[tuple[int, int]], device) -> list:
-    """Recorded commands of ``kernel`` over each range: its ``offset`` argument set to the range's start."""
+    """Recorded commands of ``kernel`` over each range: its ``offset`` argument set to the range's start (and a
+    ``hi`` argument, where it has one, to the range's end); None for an empty range."""
     names = [a.label for a in kernel.adj.args]
     at = names.index("offset")
+    end = names.index("hi") if "hi" in names else None  # a kernel that needs its range's end
     cmds = []
     for a, b in ranges:
+        if b <= a:
+            cmds.append(None)  # an empty range: nothing to run, the other ranges keep their threads
+            continue
         args = list(inputs) + list(outputs)
         args[at] = a
+        if end is not None:
+            args[end] = b
         cmds.append(wp.launch(kernel, dim=b - a, inputs=args[:len(inputs)], outputs=args[len(inputs):],
                               device=device, record_cmd=True))
     return cmds
