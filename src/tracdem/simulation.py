@@ -346,30 +346,40 @@ class Simulation:
     def _threaded(self, phases: list[list]) -> None:
         """Run phases of (key, make) launches: in each phase, thread t runs range t of every split launch in
         order; serial launches run first, on the main thread; a barrier ends each phase."""
+        self._run_plan(self._plan(phases))
+
+    def _plan(self, phases: list[list]) -> list[tuple[list, list]]:
+        """Each phase's serial commands and its threads' jobs (a job: range t of every split launch, in order)."""
         if not self._ranges:
             self._make_ranges()
+        plan = []
         for phase in phases:
-            split_cmds = []
+            serial, split_cmds = [], []
             for key, make in phase:
                 cmds = self._split_commands(key, make)
                 if engine_step.split_of(key, self._mode) is None:
-                    for c in cmds:
-                        c.launch()
+                    serial.extend(cmds)
                 else:
                     split_cmds.append(cmds)
-            if split_cmds:
-                n = max(len(c) for c in split_cmds)
+            n = max((len(c) for c in split_cmds), default=0)
 
-                def job(t, lists=split_cmds):
-                    def run():
-                        for cmds in lists:
-                            if t < len(cmds) and cmds[t] is not None:
-                                cmds[t].launch()
-                    return run
+            def job(t, lists=split_cmds):
+                mine = [cmds[t] for cmds in lists if t < len(cmds) and cmds[t] is not None]
 
-                # a job that has nothing to run is left out (the CROSS phase of the last range: none)
-                self._pool.run([job(t) for t in range(n)
-                                if any(t < len(c) and c[t] is not None for c in split_cmds)])
+                def run():
+                    for c in mine:
+                        c.launch()
+                return run, bool(mine)
+
+            # a job that has nothing to run is left out (the CROSS phase of the last range: none)
+            plan.append((serial, [run for run, some in (job(t) for t in range(n)) if some]))
+        return plan
+
+    def _run_plan(self, plan: list[tuple[list, list]]) -> None:
+        for serial, jobs in plan:
+            for c in serial:
+                c.launch()
+            self._pool.run(jobs)
 
     def _insertion_step(self) -> bool:
         """Inlets are looked at on this step (every millisecond of simulated time)."""
@@ -493,11 +503,15 @@ class Simulation:
             self._insert_due()
             if self._needs_rebuild:
                 self._rebuild()
-            first, rest = self._phases(self._force_launches(False))
-            if self._mode == "owned":  # each thread integrates the particles whose sums it completed
-                self._threaded([first, rest + [self._integrate_launch()]])
-            else:  # the gather inside the integrator: one pass over the particles (the same sums, the same bits)
-                self._threaded([first, [self._integrate_launch(gather=bool(rest))]])
+            plan = self.commands.get("threaded_step")  # forgotten with the commands (a rebuild, an insertion)
+            if plan is None:
+                first, rest = self._phases(self._force_launches(False))
+                if self._mode == "owned":  # each thread integrates the particles whose sums it completed
+                    plan = self._plan([first, rest + [self._integrate_launch()]])
+                else:  # the gather inside the integrator: one pass over the particles (the same sums, the same bits)
+                    plan = self._plan([first, [self._integrate_launch(gather=bool(rest))]])
+                self.commands["threaded_step"] = plan
+            self._run_plan(plan)
             self._recorded = False
             self._after_integrate()
             return
