@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +39,9 @@ from tracdem.core.frame import Frame, ParticleFrame
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.engine import Contacts, Model, State
 from tracdem.engine import step as engine_step
-from tracdem.engine.threads import ThreadPool, balanced_ranges, owned_ranges, record_ranges, thread_count
+from tracdem.engine.threads import ENV as THREADS_ENV
+from tracdem.engine.threads import (WALL_BUILD_SPLIT, RangeBalance, ThreadPool, balanced_ranges, owned_ranges,
+                                    ranges_for, record_ranges, thread_count)
 from tracdem.integrate.timestep import time_step_limits
 from tracdem.scene.model import Scene
 from tracdem.walls.motion import MotionSchedule, move_walls
@@ -210,10 +213,12 @@ class Simulation:
         try:
             #: CPU threads the step's kernels are split over (``tracdem.engine.threads``): results do not depend on it
             self.threads = thread_count(threads, self.device, self.model.capacity, self.model.polyhedra)
+            self._threads_given = threads is not None or os.environ.get(THREADS_ENV) not in (None, "")
         except ValueError as e:
             raise ScenarioError("simulation.threads", str(e)) from None
         self._pool = ThreadPool(self.threads) if self.threads > 1 else None
         self._ranges: dict[str, list] = {}
+        self._balance = RangeBalance(self.model.capacity)  # the pair ranges' weights, corrected by the threads' times
         #: how the contact kernels sum the forces (``engine.step.force_mode``: direct, owned ranges, or slots)
         self._mode = engine_step.force_mode(self.model, self.threads, self.device)
         self.capacity = self.model.capacity
@@ -296,15 +301,21 @@ class Simulation:
         if self._sort_due():
             src = engine_step.reorder(self.model, self.state, self.contacts)
             self._last_sort_step = self.step_count
-        launcher = None
+            if src is not None:
+                self._balance.reset()  # the weights belong to the old slots
+        launcher = wall_launcher = None
         if self._pool is not None:
             act = self.state.active.numpy()
-            parts = balanced_ranges(act + 0.05, self.threads)
+            n_act = int(np.count_nonzero(act))
+            parts = balanced_ranges(act + 0.05, self._parts(n_act))
             pool = self._pool
+            if len(parts) > 1:
+                launcher = lambda kernel, args: pool.launch(kernel, args, parts, self.device)  # noqa: E731
+                if n_act >= WALL_BUILD_SPLIT:
+                    wall_launcher = launcher
 
-            launcher = lambda kernel, args: pool.launch(kernel, args, parts, self.device)  # noqa: E731
-
-        engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src, self.dt, launcher)
+        engine_step.rebuild(self.model, self.state, self.contacts, self.reach_skin, src, self.dt, launcher,
+                            wall_launcher)
         if self._pool is not None:
             self._make_ranges()
         self._needs_rebuild = False
@@ -313,15 +324,24 @@ class Simulation:
         self._wall_rebuild_step = None if n_valid is None else self.step_count + n_valid
         self.commands.clear()
 
+    def _parts(self, active: int) -> int:
+        """The ranges a step is split into (``threads.ranges_for``: fewer while few particles are in, with the
+        default thread count)."""
+        return ranges_for(self.threads, active, self.model.polyhedra, self._threads_given)
+
     def _make_ranges(self) -> None:
         """The threads' index ranges of each kind of launch, balanced by work (after a list build)."""
         act = self.state.active.numpy().astype(np.float64)
+        parts = self._parts(int(np.count_nonzero(act)))
+        self._balance.update()  # the last ranges' measured times correct the weights
         light = 0.05 * (act == 0)  # an inactive slot returns at once
         pairs = self.contacts.nbr.count.numpy() * (4.0 if self.model.polyhedra else 1.0)
+        if self.model.polyhedra:  # a polyhedron's walls are clipped in the same kernel
+            pairs = pairs + 4.0 * self.contacts.walls.count.numpy()
         self._ranges = {
-            "pairs": balanced_ranges(act + pairs + light, self.threads),
-            "walls": balanced_ranges(0.2 * act + self.contacts.walls.count.numpy() + light, self.threads),
-            "particles": balanced_ranges(act + light, self.threads),
+            "pairs": self._balance.ranges(act + pairs + light, parts),
+            "walls": balanced_ranges(0.2 * act + self.contacts.walls.count.numpy() + light, parts),
+            "particles": balanced_ranges(act + light, parts),
         }
         if self._mode == "owned":
             self._ranges.update(owned_ranges(self.contacts.nbr, self._ranges["pairs"]))
@@ -362,6 +382,10 @@ class Simulation:
                 else:
                     split_cmds.append(cmds)
             n = max((len(c) for c in split_cmds), default=0)
+            # the phase of the contact kernels is timed, range by range, to balance the next ranges
+            timed = any(key[0] == "forces" for key, _ in phase) and all(
+                engine_step.split_of(key, self._mode) in (None, "pairs", "crossing", "initial") for key, _ in phase)
+            balance = self._balance
 
             def job(t, lists=split_cmds):
                 mine = [cmds[t] for cmds in lists if t < len(cmds) and cmds[t] is not None]
@@ -369,7 +393,13 @@ class Simulation:
                 def run():
                     for c in mine:
                         c.launch()
-                return run, bool(mine)
+
+                def run_timed():
+                    t0 = _time.perf_counter()
+                    for c in mine:
+                        c.launch()
+                    balance.add(t, _time.perf_counter() - t0)
+                return (run_timed if timed else run), bool(mine)
 
             # a job that has nothing to run is left out (the CROSS phase of the last range: none)
             plan.append((serial, [run for run, some in (job(t) for t in range(n)) if some]))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tracdem import ContactModel, Inlet, Scene, Simulation
-from tracdem.engine.threads import available_cores, balanced_ranges, thread_count
+from tracdem.engine.threads import RangeBalance, available_cores, balanced_ranges, ranges_for, thread_count
 
 COUNTS = (1, 2, 3, 5)
 
@@ -187,3 +187,26 @@ def test_sweeps_share_the_cores_between_workers_and_threads():
     for n in range(1, 12):
         w, t = split_cores(n, cores=8)
         assert w * t <= 8 and w >= 1 and t >= 1
+
+
+def test_default_threads_split_a_filling_scene_into_fewer_ranges():
+    assert ranges_for(4, 100, polyhedra=True, explicit=False) == 1
+    assert ranges_for(4, 450, polyhedra=True, explicit=False) == 3
+    assert ranges_for(4, 100, polyhedra=True, explicit=True) == 4  # an explicit count is used as given
+    assert ranges_for(4, 7999, polyhedra=False, explicit=False) == 3
+    assert ranges_for(4, 10**6, polyhedra=False, explicit=False) == 4
+
+
+def test_range_balance_moves_the_cut_towards_the_slower_range():
+    bal = RangeBalance(100)
+    w = np.ones(100)
+    assert bal.ranges(w, 2) == [(0, 50), (50, 100)]
+    bal.add(0, 3.0)  # the first range took three times as long for the same weight
+    bal.add(1, 1.0)
+    bal.update()
+    (a, b), (c, d) = bal.ranges(w, 2)
+    assert b < 50 and (a, d) == (0, 100) and b == c
+    # the cut moves by half the ratio (a square root) at a time: cost sqrt(1.5) against sqrt(0.5)
+    assert abs(b - 25.0 * (1.0 + np.sqrt(0.5 / 1.5))) <= 1.0  # half the weight, 50 (c0 + c1) / 2, below b
+    bal.reset()
+    assert bal.ranges(w, 2) == [(0, 50), (50, 100)]

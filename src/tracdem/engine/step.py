@@ -204,15 +204,16 @@ def reorder(model: Model, state: State, contacts: Contacts) -> wp.array | None:
 
 
 def rebuild(model: Model, state: State, contacts: Contacts, reach_skin: float, src: wp.array | None,
-            dt: float, launcher=None) -> None:
+            dt: float, launcher=None, wall_launcher=None) -> None:
     """A new neighbour list and new wall rows (the histories carried over, through ``src`` after a reordering),
-    and records for the lists' capacities. Between steps. ``launcher(kernel, args)``: runs a per-particle
-    kernel over the threads' ranges (``tracdem.engine.threads``), else one launch each."""
+    and records for the lists' capacities. Between steps. ``launcher(kernel, args)``: runs the list's pair
+    kernel over the threads' ranges (``tracdem.engine.threads``), ``wall_launcher`` the wall rows' kernel, else
+    one launch each (the incoming lists' sort, a few entries a particle, gained nothing split: measured)."""
     wp.copy(state.x_ref, state.pos)
-    contacts.nbr.build(state.pos, model.radius, state.active, src, pair_launch=launcher, sort_launch=launcher)
+    contacts.nbr.build(state.pos, model.radius, state.active, src, pair_launch=launcher)
     if model.n_walls:
         if model.moving_walls:  # the poses at the current step's time
             wp.launch(move_walls, dim=model.n_walls, inputs=[model.motion, state.clock, dt], device=state.device)
         contacts.walls.build(state.pos, model.radius, state.active, model.walls, model.motion, src,
-                             launch=launcher)
+                             launch=wall_launcher)
     contacts.fit_records()

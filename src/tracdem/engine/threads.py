@@ -19,8 +19,9 @@ thread takes the first range of each phase itself.
 
 ``threads`` comes from ``Simulation(threads=...)``, ``simulation.threads`` in a scenario, ``--threads`` on the
 command line, or the environment variable ``TRACDEM_THREADS``; the default is the number of cores this process
-may use (``os.sched_getaffinity``), but no more than one thread per 2,000 spheres (50 polyhedra): below that a
-range's launch costs more than its work. T = 1 launches each kernel once (and replays a plain step as one captured
+may use (``os.sched_getaffinity``), but no more than one thread per 2,000 spheres (150 polyhedra) of the scene's
+capacity, and while inlets fill it, no more ranges than one per as many active particles: below that a range's
+launch costs more than its work. An explicit count is used as given. T = 1 launches each kernel once (and replays a plain step as one captured
 graph). On CUDA the kernels run once over all indices: the GPU is parallel already.
 """
 
@@ -45,8 +46,22 @@ def available_cores() -> int:
 
 
 #: the default thread count leaves out threads that would get less work than this each (particles of a sphere
-#: scene, of a polyhedron scene): a range's launch costs about 10 us, a sphere's contacts about 0.3 us a step
-MIN_PER_THREAD = {"spheres": 2000, "polyhedra": 50}
+#: scene, of a polyhedron scene): a range's launch costs about 10 us, a sphere's contacts about 0.3 us a step;
+#: below 300 cubes two threads were slower than one (the paper's 2,000-cube case while it fills). With the
+#: default count, a scene that fills from inlets uses fewer ranges while few particles are in (``ranges_for``)
+MIN_PER_THREAD = {"spheres": 2000, "polyhedra": 150}
+
+#: the wall rows' build is split over the threads from this many active particles on (measured: 64,000 spheres
+#: 13.5 -> 7.3 ms on two threads; 1,150 cubes 0.43 -> 0.59 ms, the ranges' launches costing more than they gain)
+WALL_BUILD_SPLIT = 8000
+
+
+def ranges_for(threads: int, active: int, polyhedra: bool, explicit: bool) -> int:
+    """How many ranges a step is split into with ``active`` particles in: ``threads`` when the count was given,
+    else no more than one per ``MIN_PER_THREAD`` (results do not depend on it)."""
+    if explicit:
+        return threads
+    return max(1, min(threads, int(active) // MIN_PER_THREAD["polyhedra" if polyhedra else "spheres"]))
 
 
 def thread_count(threads: int | str | None, device, particles: int | None = None, polyhedra: bool = False) -> int:
@@ -60,8 +75,7 @@ def thread_count(threads: int | str | None, device, particles: int | None = None
         else:
             threads = available_cores()
             if particles is not None:
-                per = MIN_PER_THREAD["polyhedra" if polyhedra else "spheres"]
-                threads = max(1, min(threads, int(particles) // per))
+                threads = ranges_for(threads, particles, polyhedra, explicit=False)
     try:
         t = int(threads)
         if isinstance(threads, float) and threads != t:
@@ -106,6 +120,48 @@ def owned_ranges(nbr, pairs: list[tuple[int, int]]) -> dict[str, list[tuple[int,
         into = (pj[:lo] >= a) & (pj[:lo] < b)
         initial.append((a, int(pj[:lo][into].max()) + 1) if into.any() else (a, a))
     return {"crossing": crossing, "initial": initial}
+
+
+class RangeBalance:
+    """The pair ranges balanced by the threads' measured times: each particle's weight (its pairs, walls) times a
+    cost factor per slot, which each list build corrects by how long each range's contact kernels took against
+    its weight (touching pairs cost several times those in the skin only; a polyhedron against a wall more).
+    Where the ranges fall does not change the results, only the time."""
+
+    def __init__(self, capacity: int):
+        self.cost = np.ones(int(capacity))
+        self._ranges: list[tuple[int, int]] = []
+        self._weights: list[float] = []
+        self._time = np.zeros(0)
+
+    def add(self, t: int, seconds: float) -> None:
+        """Range t's contact kernels took ``seconds`` (one step; a thread writes only its own entry)."""
+        if t < self._time.shape[0]:
+            self._time[t] += seconds
+
+    def reset(self) -> None:
+        """Forget the factors (the particles moved to other slots)."""
+        self.cost[:] = 1.0
+        self._ranges, self._weights, self._time = [], [], np.zeros(0)
+
+    def update(self) -> None:
+        """Correct the factors of each range's particles by its time per weight against the mean (square root:
+        half a step towards it, so that noise does not swing the cuts), within [1/4, 4]."""
+        tau, w = self._time, np.asarray(self._weights)
+        if len(self._ranges) > 1 and tau.shape[0] == len(self._ranges) and np.all(tau > 0) and np.all(w > 0):
+            rate = (tau / w) / (tau.sum() / w.sum())
+            for (a, b), r in zip(self._ranges, rate):
+                self.cost[a:b] *= np.sqrt(r)
+            np.clip(self.cost, 0.25, 4.0, out=self.cost)
+        self._time = np.zeros(len(self._ranges))
+
+    def ranges(self, weights: np.ndarray, parts: int) -> list[tuple[int, int]]:
+        """``balanced_ranges`` of the weights times the factors; their times are measured from now on."""
+        w = np.asarray(weights, dtype=np.float64) * self.cost[:len(weights)]
+        self._ranges = balanced_ranges(w, parts)
+        self._weights = [float(w[a:b].sum()) for a, b in self._ranges]
+        self._time = np.zeros(len(self._ranges))
+        return self._ranges
 
 
 class ThreadPool:
