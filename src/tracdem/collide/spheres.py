@@ -100,7 +100,9 @@ def rolling_inertia(p: ContactParams, inertia: wp.array(dtype=Vec3), i_min: Real
 #: writes every pair's force on j to its slot and i's row sums to ``own_f`` (the gather adds them: a GPU);
 #: CROSS and OWNED are the two phases of a thread's particle range [offset, hi) on several CPU threads: CROSS
 #: computes only the range's pairs whose j lies beyond it (their slots, and i's part in ``pair_ti``), OWNED the
-#: pairs inside the range, adding to the sums as DIRECT does and taking the crossing pairs' parts from their slots
+#: pairs inside the range, adding to the sums as DIRECT does and taking the crossing pairs' parts from their slots.
+#: DIRECT and OWNED are CPU modes: a Warp CPU launch runs its indices in order, one after the other, which makes
+#: the order of their sums (rows of smaller i first); a GPU uses SLOTS
 DIRECT, SLOTS, CROSS, OWNED = 0, 1, 2, 3
 
 
