@@ -44,6 +44,7 @@ check-gpu: $(STAMP)
 bench-peers: $(STAMP)
 	$(BIN)/python benchmarks/run.py --peers
 	$(BIN)/python benchmarks/cubes.py --peers
+	$(BIN)/python benchmarks/threads.py --cubes 0 --peers
 
 # every kernel module built for CUDA (sm_90) through Warp's NVRTC, no GPU needed (the polyhedron kernels take
 # minutes); the test suite builds the light ones (tests/test_cuda_codegen.py)
