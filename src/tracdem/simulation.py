@@ -391,15 +391,12 @@ class Simulation:
                 mine = [cmds[t] for cmds in lists if t < len(cmds) and cmds[t] is not None]
 
                 def run():
-                    for c in mine:
-                        c.launch()
-
-                def run_timed():
                     t0 = _time.perf_counter()
                     for c in mine:
                         c.launch()
-                    balance.add(t, _time.perf_counter() - t0)
-                return (run_timed if timed else run), bool(mine)
+                    if timed:
+                        balance.add(t, _time.perf_counter() - t0)
+                return run, bool(mine)
 
             # a job that has nothing to run is left out (the CROSS phase of the last range: none)
             plan.append((serial, [run for run, some in (job(t) for t in range(n)) if some]))
