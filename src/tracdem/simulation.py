@@ -164,6 +164,20 @@ def _insert_particles(
     active[i] = 1
 
 
+#: a threaded plain step's jobs are captured as CPU graphs once this many steps have run on one plan
+CAPTURE_AFTER = 16
+
+
+class _Replay:
+    """A captured graph with a recorded command's ``launch()``."""
+
+    def __init__(self, graph):
+        self.graph = graph
+
+    def launch(self) -> None:
+        wp.capture_launch(self.graph)
+
+
 class Simulation:
     """A running DEM simulation of a ``Scene``.
 
@@ -368,8 +382,10 @@ class Simulation:
         order; serial launches run first, on the main thread; a barrier ends each phase."""
         self._run_plan(self._plan(phases))
 
-    def _plan(self, phases: list[list]) -> list[tuple[list, list]]:
-        """Each phase's serial commands and its threads' jobs (a job: range t of every split launch, in order)."""
+    def _plan(self, phases: list[list], capture: bool = False) -> list[tuple[list, list]]:
+        """Each phase's serial commands and its threads' jobs (a job: range t of every split launch, in order;
+        ``capture``: a job of several launches replays them as one captured CPU graph, one call instead of about
+        10 us of Python per launch, the same kernels on the same arrays)."""
         if not self._ranges:
             self._make_ranges()
         plan = []
@@ -389,6 +405,12 @@ class Simulation:
 
             def job(t, lists=split_cmds):
                 mine = [cmds[t] for cmds in lists if t < len(cmds) and cmds[t] is not None]
+                if capture and len(mine) > 1:
+                    with wp.ScopedCapture(device=self.device) as cap:
+                        for c in mine:
+                            c.launch()
+                    graph = cap.graph
+                    mine = [_Replay(graph)]
 
                 def run():
                     t0 = _time.perf_counter()
@@ -530,15 +552,20 @@ class Simulation:
             self._insert_due()
             if self._needs_rebuild:
                 self._rebuild()
-            plan = self.commands.get("threaded_step")  # forgotten with the commands (a rebuild, an insertion)
-            if plan is None:
+            # the plan is forgotten with the commands (a rebuild, an insertion); after CAPTURE_AFTER steps on it, its
+            # jobs are captured as graphs (a capture costs about as much as 20 steps' launches save)
+            kept = self.commands.get("threaded_step")  # [plan, steps on it, captured]
+            if kept is None or (kept[1] == CAPTURE_AFTER and not kept[2]):
                 first, rest = self._phases(self._force_launches(False))
                 if self._mode == "owned":  # each thread integrates the particles whose sums it completed
-                    plan = self._plan([first, rest + [self._integrate_launch()]])
+                    phases = [first, rest + [self._integrate_launch()]]
                 else:  # the gather inside the integrator: one pass over the particles (the same sums, the same bits)
-                    plan = self._plan([first, [self._integrate_launch(gather=bool(rest))]])
-                self.commands["threaded_step"] = plan
-            self._run_plan(plan)
+                    phases = [first, [self._integrate_launch(gather=bool(rest))]]
+                capture = kept is not None and self.use_step_graph
+                kept = [self._plan(phases, capture=capture), 0, capture]
+                self.commands["threaded_step"] = kept
+            kept[1] += 1
+            self._run_plan(kept[0])
             self._recorded = False
             self._after_integrate()
             return
