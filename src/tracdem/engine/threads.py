@@ -15,7 +15,8 @@ range into a later one (``owned_ranges``: about a layer of cells), a barrier, th
 Ranges are balanced by work: the pair kernel's by list pairs (each particle weighs 1 + its row of the half
 list), the wall kernel's by wall rows, the gather's and the integrator's by particles (all by the pair ranges in
 an "owned" step); they are made at each list build (between steps, where the host may read the list). The main
-thread takes the first range of each phase itself.
+thread takes the first range of each phase itself. After 16 steps on one plan, each thread's launches of a phase
+are captured as one CPU graph (``Simulation._plan``), replayed with one call.
 
 ``threads`` comes from ``Simulation(threads=...)``, ``simulation.threads`` in a scenario, ``--threads`` on the
 command line, or the environment variable ``TRACDEM_THREADS``; the default is the number of cores this process
