@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,9 +38,8 @@ from tracdem.core.frame import Frame, ParticleFrame
 from tracdem.core.types import Quat, Real, Vec3
 from tracdem.engine import Contacts, Model, State
 from tracdem.engine import step as engine_step
-from tracdem.engine.threads import ENV as THREADS_ENV
-from tracdem.engine.threads import (WALL_BUILD_SPLIT, RangeBalance, ThreadPool, balanced_ranges, owned_ranges,
-                                    ranges_for, record_ranges, thread_count)
+from tracdem.engine.threads import (WALL_BUILD_SPLIT, RangeBalance, ThreadPool, balanced_ranges, given_count,
+                                    owned_ranges, ranges_for, record_ranges, thread_count)
 from tracdem.integrate.timestep import time_step_limits
 from tracdem.scene.model import Scene
 from tracdem.walls.motion import MotionSchedule, move_walls
@@ -227,7 +225,7 @@ class Simulation:
         try:
             #: CPU threads the step's kernels are split over (``tracdem.engine.threads``): results do not depend on it
             self.threads = thread_count(threads, self.device, self.model.capacity, self.model.polyhedra)
-            self._threads_given = threads is not None or os.environ.get(THREADS_ENV) not in (None, "")
+            self._threads_given = given_count(threads) is not None
         except ValueError as e:
             raise ScenarioError("simulation.threads", str(e)) from None
         self._pool = ThreadPool(self.threads) if self.threads > 1 else None
@@ -352,13 +350,13 @@ class Simulation:
         pairs = self.contacts.nbr.count.numpy() * (4.0 if self.model.polyhedra else 1.0)
         if self.model.polyhedra:  # a polyhedron's walls are clipped in the same kernel
             pairs = pairs + 4.0 * self.contacts.walls.count.numpy()
-        self._ranges = {
-            "pairs": self._balance.ranges(act + pairs + light, parts),
-            "walls": balanced_ranges(0.2 * act + self.contacts.walls.count.numpy() + light, parts),
-            "particles": balanced_ranges(act + light, parts),
-        }
-        if self._mode == "owned":
+        self._ranges = {"pairs": self._balance.ranges(act + pairs + light, parts)}
+        if self._mode == "owned":  # every split launch runs over the pair ranges (``step.split_of``)
             self._ranges.update(owned_ranges(self.contacts.nbr, self._ranges["pairs"]))
+        else:
+            self._ranges.update(
+                walls=balanced_ranges(0.2 * act + self.contacts.walls.count.numpy() + light, parts),
+                particles=balanced_ranges(act + light, parts))
 
     def _split_commands(self, key, make) -> list:
         """The recorded commands of a split launch, one per thread's range (made anew after each list build)."""

@@ -65,18 +65,23 @@ def ranges_for(threads: int, active: int, polyhedra: bool, explicit: bool) -> in
     return max(1, min(threads, int(active) // MIN_PER_THREAD["polyhedra" if polyhedra else "spheres"]))
 
 
+def given_count(threads: int | str | None) -> int | str | None:
+    """The thread count the caller or ``$TRACDEM_THREADS`` gives (None: neither, the default applies)."""
+    if threads is None:
+        env = os.environ.get(ENV)
+        return env if env not in (None, "") else None
+    return threads
+
+
 def thread_count(threads: int | str | None, device, particles: int | None = None, polyhedra: bool = False) -> int:
     """The thread count to use: ``threads`` if given, else ``$TRACDEM_THREADS``, else the available cores, then
     no more than one thread per ``MIN_PER_THREAD`` particles (a small scene runs faster on one); 1 on CUDA.
     Raises ValueError for a count that is not a positive integer (the caller names the field)."""
+    threads = given_count(threads)
     if threads is None:
-        env = os.environ.get(ENV)
-        if env not in (None, ""):
-            threads = env
-        else:
-            threads = available_cores()
-            if particles is not None:
-                threads = ranges_for(threads, particles, polyhedra, explicit=False)
+        threads = available_cores()
+        if particles is not None:
+            threads = ranges_for(threads, particles, polyhedra, explicit=False)
     try:
         t = int(threads)
         if isinstance(threads, float) and threads != t:
